@@ -118,3 +118,27 @@ def test_step_that_overlaps_deeply_is_retried():
     state = integ.advance(IntegratorState(pos, 0.0, 0.0, 0, 1.0), 1.0)
     assert state.positions[1, 0] - state.positions[0, 0] - 2.0 >= 0.5e-6 * (1 - 1e-9)
     assert state.step > 1
+
+
+def test_projection_follows_a_push_cascade_through_a_contact_network():
+    """A 42-contact network from an Ma = 1e-4 run (tests/data/README.md): the pushes reach pairs beyond the
+    first search, so the projection must widen its search until a fresh search finds every gap above the
+    floor (it once gave up after five rounds and the run died). The result moves no sphere by more than the
+    overlap it undoes plus the cascade along the network."""
+    from pathlib import Path
+
+    from ersim.geometry import pairs_within
+
+    data = np.load(Path(__file__).parent / "data" / "contact_cascade_n25.npz")
+    positions, lattice = data["positions"], data["lattice"]
+    settings = IntegratorSettings(contact_gap=1e-6)
+    integ = ShearedCellIntegrator(affine_shear, lattice[0, 0], lattice[1, 1], lattice[2, 2], 1.0, settings)
+    before = pairs_within(positions, lattice, 2.0 + 1e-5)
+    assert (before.distance[before.i != before.j] - 2.0).min() < 0.0  # the trial overlaps
+    out = integ.project_contacts(positions, lattice)
+    assert out is not None
+    after = pairs_within(out, lattice, 2.01)
+    gaps = after.distance[after.i != after.j] - 2.0
+    assert gaps.min() >= 0.5e-6 * (1 - 1e-9)
+    assert np.abs(out - positions).max() < 1e-4  # measured 1.7e-5
+    assert np.allclose(out.mean(axis=0), positions.mean(axis=0), atol=1e-12)  # symmetric pushes

@@ -36,6 +36,9 @@ from ersim.geometry import minimum_gap, pairs_within, sheared_lattice, wrap_posi
 #: Deepest overlap a trial step may leave for the contact projection to undo [a]; deeper: shorter step.
 MAX_TRIAL_OVERLAP = 1e-2
 
+#: Rounds of (pair search, Gauss-Seidel sweeps) a projection may take before the step is shortened.
+MAX_PROJECTION_ROUNDS = 50
+
 #: Smallest gap a frustrated contact network may keep [a] (the lubrication forms hold far below it).
 FRUSTRATED_MIN_GAP = 1e-9
 
@@ -159,7 +162,7 @@ class ShearedCellIntegrator:
         floor = self.settings.contact_gap
         out = positions
         reach = 2.0 + 10.0 * floor
-        for _ in range(5):
+        for _ in range(MAX_PROJECTION_ROUNDS):
             pairs = pairs_within(out, lattice, reach)
             distinct = pairs.i != pairs.j
             if not distinct.any() or pairs.distance[distinct].min() >= 2.0 + 0.5 * floor:
@@ -185,5 +188,8 @@ class ShearedCellIntegrator:
                     return None
                 self.frustrated_projections += 1
                 return out
-            reach = 2.0 + 10.0 * floor + 2.0 * float(np.max(2.0 + 2.0 * floor - d))
+            # pushes cascade along chains: a pair outside the reach may have been brought within contact,
+            # so the next round searches at least twice the largest displacement so far beyond contact
+            moved = float(np.max(np.linalg.norm(out - positions, axis=1)))
+            reach = max(reach, 2.0 + 10.0 * floor + 2.0 * moved)
         return None
