@@ -1,11 +1,12 @@
-"""``ersim reproduce table2|table4|fig4``: rerun the paper's cases and print ours beside the paper's.
+"""``ersim reproduce table2|table4|fig4|convergence``: rerun the paper's cases and print ours beside the paper's.
 
 Cases are those of Tables II-IV of Bonnecaze & Brady (1992) (``../shared/reference/*.csv`` in the
 repository's workspace; a copy of the numbers ships in ``ersim/data``): N = 25, phi_A = 0.4,
 eps_p/eps = 4, square cell, Ma = inf ... 1e-4, with and without near-field electrostatics; N = 49 and
 the 2:1 box of 50 with ``--large``. Each case runs in its own process into ``OUTDIR/<case>.h5``
 (an existing complete file is reused, a partial one resumed). Start-up: random (Ma >= 1e-3) or the
-chained configuration of paper Fig. 4(b) (Ma < 1e-3), as in the paper.
+chained configuration of paper Fig. 4(b) (Ma < 1e-3), as in the paper. ``convergence`` runs one case
+under varied numerical choices (:mod:`ersim.convergence`).
 """
 
 from __future__ import annotations
@@ -178,7 +179,7 @@ def print_table(rows, stream=sys.stdout) -> None:
 
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="ersim reproduce", description=__doc__.split("\n")[0])
-    parser.add_argument("target", choices=["table2", "table4", "fig4"])
+    parser.add_argument("target", choices=["table2", "table4", "fig4", "convergence"])
     parser.add_argument("--outdir", default="reproduce-out", help="results files and plots")
     parser.add_argument("--duration", type=float, default=None, help="simulated time per case (default: paper's T)")
     parser.add_argument("--mason", default=None, help="comma-separated Mason numbers to run (default: all)")
@@ -188,6 +189,12 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--output-interval", type=float, default=0.01)
     parser.add_argument("--no-plots", action="store_true")
+    study = parser.add_argument_group("convergence (one --mason; --near-field yes or no; first values = baseline)")
+    study.add_argument("--seeds", default=None, help="comma-separated seeds (default: --seed)")
+    study.add_argument("--tolerances", default="2e-4", help="step-error tolerances [a]")
+    study.add_argument("--contact-gaps", default="1e-6", help="contact floors [a]")
+    study.add_argument("--durations", default=None, help="simulated times (default: the paper's T)")
+    study.add_argument("--sizes", default="25", help="numbers of spheres")
     args = parser.parse_args(argv)
     outdir = Path(args.outdir)
     if args.target == "fig4":
@@ -195,6 +202,8 @@ def main(argv: list[str]) -> int:
 
         reproduce_fig4(outdir, seed=args.seed)
         return 0
+    if args.target == "convergence":
+        return _convergence(args, outdir)
     try:
         masons = None if args.mason is None else [float(m) for m in args.mason.split(",")]
     except ValueError:
@@ -221,3 +230,47 @@ def main(argv: list[str]) -> int:
         print("plots: " + ", ".join(str(p) for p in written))
     return 0
 
+
+
+def _number_list(text: str, kind, option: str) -> list:
+    try:
+        values = [kind(v) for v in text.split(",")]
+    except ValueError:
+        raise ValueError(f"{option} must be comma-separated {kind.__name__} values, got {text!r}") from None
+    if not values or any(not (v > 0) for v in values):
+        raise ValueError(f"{option} values must be positive, got {text!r}")
+    return values
+
+
+def _convergence(args, outdir: Path) -> int:
+    from ersim.convergence import print_study, run_study, study_rows, study_variants
+
+    try:
+        if args.mason is None or "," in args.mason:
+            raise ValueError("convergence needs exactly one --mason value")
+        mason = float(args.mason)
+        if args.near_field == "both":
+            raise ValueError("convergence needs --near-field yes or no")
+        near_field = args.near_field == "yes"
+        matches = [c for c in select_cases(False, args.near_field, [mason])]
+        case = matches[0] if matches else PaperCase(25, "square", near_field, mason, 10.0, {})
+        seeds = _number_list(args.seeds, int, "--seeds") if args.seeds else [args.seed]
+        durations = _number_list(args.durations, float, "--durations") if args.durations else [case.duration]
+        sizes = _number_list(args.sizes, int, "--sizes")
+        base = case.config(durations[0], seeds[0], args.output_interval)
+        variants = study_variants(
+            base,
+            seeds=seeds,
+            tolerances=_number_list(args.tolerances, float, "--tolerances"),
+            contact_gaps=_number_list(args.contact_gaps, float, "--contact-gaps"),
+            durations=durations,
+            sizes=sizes,
+        )
+    except ValueError as exc:
+        print(f"ersim reproduce: {exc}", file=sys.stderr)
+        return 2
+    walls = run_study(variants, outdir, args.processes)
+    print(f"N = {variants[0].config.n_particles} (baseline), Ma = {args.mason}, near field {'yes' if near_field else 'no'}; "
+          f"wall s: this invocation (0: file reused)")
+    print_study(study_rows(variants, outdir, walls), case.paper or None, mason)
+    return 0
