@@ -105,6 +105,15 @@ def select_cases(large: bool, near_field: str, masons: list[float] | None) -> li
     return chosen
 
 
+def cases_by_name(names: list[str]) -> list[PaperCase]:
+    """The paper cases called ``names`` (PaperCase.name), in that order; ValueError for unknown names."""
+    known = {c.name: c for c in paper_cases()}
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        raise ValueError(f"unknown case(s) {', '.join(unknown)}; known: {', '.join(known)}")
+    return [known[name] for name in names]
+
+
 def _run_case(config_json: str, path: str) -> tuple[str, float]:
     from ersim.simulation import run_simulation
 
@@ -185,6 +194,8 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--mason", default=None, help="comma-separated Mason numbers to run (default: all)")
     parser.add_argument("--near-field", choices=["both", "yes", "no"], default="both")
     parser.add_argument("--large", action="store_true", help="also the N = 49 and 2:1-box N = 50 rows")
+    parser.add_argument("--cases", default=None,
+                        help="comma-separated case names (e.g. n50_rect_2x1_ff_ma1e-4), instead of the filters")
     parser.add_argument("--processes", type=int, default=2)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--output-interval", type=float, default=0.01)
@@ -213,6 +224,12 @@ def main(argv: list[str]) -> int:
         print("ersim reproduce: --processes must be >= 1", file=sys.stderr)
         return 2
     cases = select_cases(args.large, args.near_field, masons)
+    if args.cases is not None:
+        try:
+            cases = cases_by_name(args.cases.split(","))
+        except ValueError as exc:
+            print(f"ersim reproduce: {exc}", file=sys.stderr)
+            return 2
     if args.target == "table4":
         cases = [c for c in cases if "chi_T" in c.paper]
     if not cases:

@@ -108,3 +108,14 @@ def test_convergence_command_prints_the_study_beside_the_paper(tmp_path):
                                                                "1,x"], "--seeds must be")):
         failed = ersim("reproduce", "convergence", *bad, "--outdir", str(tmp_path / "bad"), cwd=tmp_path)
         assert failed.returncode == 2 and message in failed.stderr and "Traceback" not in failed.stderr
+
+
+def test_cases_by_name_picks_rows_in_order_and_names_unknown_ones():
+    from ersim.reproduce import cases_by_name
+
+    picked = cases_by_name(["n50_rect_2x1_ff_ma1e-4", "n49_square_ff_ma1e-3"])
+    assert [(c.n, c.cell, c.mason, c.duration) for c in picked] == [(50, "rect_2x1", 1e-4, 2.6),
+                                                                   (49, "square", 1e-3, 2.0)]
+    assert picked[0].paper["eta_T"] == (444.1, 58.18)
+    with pytest.raises(ValueError, match="unknown case.*n25_square_ff_ma3e-3"):
+        cases_by_name(["n25_square_ff_ma1e-3", "n25_square_ff_ma3e-3"])
