@@ -373,6 +373,20 @@ def test_rheology_summary_of_synthetic_series(tmp_path):
     assert early["values"]["eta_T"]["mean"] - 3.0 == pytest.approx(bias, abs=0.007)  # 3 sigma of the noise
 
 
+
+def test_files_of_older_versions_without_the_chi_split_still_read(tmp_path):
+    """Files written before chi_SP and chi_xF were recorded hold no such series: the summary and the default
+    reads skip them, and asking for them by name is a clear error."""
+    path = tmp_path / "old.h5"
+    write_run(path, range(30))
+    with h5py.File(path, "a") as f:
+        del f["observables/chi_SP"], f["observables/chi_xF"]
+    assert "chi_SP" not in read_observables(path) and "chi_ER" in read_observables(path)
+    summary = rheology_summary(path, transient=0.0)
+    assert "chi_ER" in summary["values"] and "chi_SP" not in summary["values"]
+    with pytest.raises(ValueError, match="holds no series.*chi_xF.*older ersim"):
+        read_observables(path, names=["chi_ER", "chi_xF"])
+
 def _ersim(*args):
     env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     return subprocess.run([sys.executable, "-m", "ersim", *args], capture_output=True, text=True, env=env,

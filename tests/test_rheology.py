@@ -59,6 +59,9 @@ def test_prefactors_against_dimensional_bulk_stress():
     assert r["chi_T"] == pytest.approx(stress[0, 0] - stress[1, 1], rel=1e-12)
     assert r["eta_ER"] == pytest.approx(r["eta_SP"] + r["eta_xF"], rel=1e-15)
     assert r["chi_T"] == pytest.approx(r["chi_H"] + r["chi_ER"], rel=1e-15)
+    assert r["chi_ER"] == pytest.approx(r["chi_SP"] + r["chi_xF"], rel=1e-15)
+    mean_p = s_p.mean(axis=0)
+    assert r["chi_SP"] == pytest.approx(5 / 3 * PHI * (mean_p[0, 0] - mean_p[1, 1]), rel=1e-13)
 
 
 def point_dipole_energy(x1, x2):
@@ -87,6 +90,7 @@ def test_aligned_pair_virial_by_hand():
     np.testing.assert_allclose(virial, expected, atol=1e-15)
     r = monolayer_rheology(zero_stresslets(2), zero_stresslets(2), virial, PHI, 1e-3)
     assert r["chi_ER"] == pytest.approx(-3 * PHI / (2 * 1e-3) * expected[1, 1], rel=1e-14)  # negative
+    assert r["chi_xF"] == r["chi_ER"] and r["chi_SP"] == 0.0  # all of it from the tension along the field
     assert r["eta_xF"] == 0.0
 
 

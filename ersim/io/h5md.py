@@ -69,7 +69,7 @@ FORMAT_VERSION = 1
 #: Names of the scalar observables a run may record (physics.md, "Rheology of the monolayer").
 OBSERVABLE_NAMES: tuple[str, ...] = (
     "eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER",
-    "chi_T", "chi_H", "chi_ER",
+    "chi_T", "chi_H", "chi_ER", "chi_SP", "chi_xF",
     "energy", "min_gap", "dt",
 )
 

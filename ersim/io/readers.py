@@ -31,7 +31,7 @@ _EDGES = "particles/all/box/edges"
 
 #: Observables summarised by :func:`rheology_summary` (and ``ersim summary``), in table order.
 SUMMARY_NAMES: tuple[str, ...] = (
-    "eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER", "chi_T", "chi_H", "chi_ER", "energy",
+    "eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER", "chi_T", "chi_H", "chi_ER", "chi_SP", "chi_xF", "energy",
 )
 
 
@@ -110,12 +110,14 @@ def read_observables(path, names=None, start=None, stop=None, stride=1) -> dict:
     """Observable time series: {name: {"step": int64 (K,), "time": (K,), "value": (K,)}}.
 
     Args:
-        names: observable names (default: all of OBSERVABLE_NAMES); unknown names raise ValueError.
+        names: observable names (default: all of OBSERVABLE_NAMES the file holds: files of older ersim
+            versions lack chi_SP and chi_xF); unknown names, or names the file lacks, raise ValueError.
         start, stop: simulated-time window [start, stop) (None: unbounded).
         stride: keep every stride-th sample of the window.
     """
     lo, hi, stride = _validate_window(start, stop, stride)
-    if names is None:
+    every = names is None
+    if every:
         names = OBSERVABLE_NAMES
     elif isinstance(names, str):
         names = (names,)
@@ -124,7 +126,13 @@ def read_observables(path, names=None, start=None, stop=None, stride=1) -> dict:
         raise ValueError(f"unknown observables {unknown}; known: {list(OBSERVABLE_NAMES)}")
     out = {}
     with open_results(path) as f:
+        held = set(f["observables"])
+        missing = [name for name in names if name not in held]
+        if missing and not every:
+            raise ValueError(f"{path} holds no series {missing} (written by an older ersim)")
         for name in names:
+            if name not in held:
+                continue
             group = f[f"observables/{name}"]
             n = _refreshed_length(group)
             time = group["time"][:n]
@@ -205,9 +213,9 @@ def time_averages(path, transient=None) -> tuple[dict, dict]:
         raise ValueError(f"transient must be a finite real number or None, got {transient!r}")
     if transient is None:
         transient = default_transient(read_config(path)["duration"])
-    series = read_observables(path, names=SUMMARY_NAMES)
+    series = read_observables(path)
     start, stop, n_samples, averages = float(transient), float(transient), 0, {}
-    for name in SUMMARY_NAMES:
+    for name in (name for name in SUMMARY_NAMES if name in series):
         keep = series[name]["time"] >= start
         samples = series[name]["value"][keep]
         if samples.size < 2 or not np.isfinite(samples).all():

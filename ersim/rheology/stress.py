@@ -24,7 +24,8 @@ viscosities and first normal stress differences chi = (Sigma_xx - Sigma_yy) / (e
     eta_xF = (3 phi_A / (N Ma)) V_yx                    (yx: x-force across planes y = const; Eq. 36c)
     eta_ER = eta_SP + eta_xF,  eta_T = eta_H + eta_ER   (Eq. 35)
     chi_H  = (5/3) phi_A <S^H_xx - S^H_yy>                                    (Eq. 40a)
-    chi_ER = (5/3) phi_A <S^P_xx - S^P_yy> + (3 phi_A / (N Ma)) (V_xx - V_yy)   (Eq. 40b)
+    chi_SP = (5/3) phi_A <S^P_xx - S^P_yy>,  chi_xF = (3 phi_A / (N Ma)) (V_xx - V_yy)
+    chi_ER = chi_SP + chi_xF                                                 (Eq. 40b)
     chi_T  = chi_H + chi_ER                                                  (Eqs. 38-39)
 
 where <.> is the mean over the N particles. The solvent's 2 eta E_inf has no normal stress difference.
@@ -40,7 +41,7 @@ import numbers
 import numpy as np
 
 #: Keys of :func:`monolayer_rheology`'s result (the rheology observables of ersim.io).
-RHEOLOGY_NAMES = ("eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER", "chi_T", "chi_H", "chi_ER")
+RHEOLOGY_NAMES = ("eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER", "chi_T", "chi_H", "chi_ER", "chi_SP", "chi_xF")
 
 
 def _validate_stresslets(stresslets, name: str) -> np.ndarray:
@@ -100,7 +101,8 @@ def monolayer_rheology(stresslets_hydrodynamic, stresslets_interparticle, virial
         area_fraction: phi_A = N pi a^2 / A, in (0, 0.9069).
         mason: Ma > 0, or math.inf / "inf" for no field (electrostatic virial term vanishes).
     Returns:
-        {"eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER" [eta], "chi_T", "chi_H", "chi_ER" [eta gamma_dot]}.
+        {"eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER" [eta], "chi_T", "chi_H", "chi_ER", "chi_SP",
+        "chi_xF" [eta gamma_dot]}.
     """
     s_h = _validate_stresslets(stresslets_hydrodynamic, "stresslets_hydrodynamic")
     s_p = _validate_stresslets(stresslets_interparticle, "stresslets_interparticle")
@@ -121,7 +123,9 @@ def monolayer_rheology(stresslets_hydrodynamic, stresslets_interparticle, virial
     eta_sp = stresslet_factor * mean_p[1, 0]
     eta_xf = virial_factor * v[1, 0]
     chi_h = stresslet_factor * (mean_h[0, 0] - mean_h[1, 1])
-    chi_er = stresslet_factor * (mean_p[0, 0] - mean_p[1, 1]) + virial_factor * (v[0, 0] - v[1, 1])
+    chi_sp = stresslet_factor * (mean_p[0, 0] - mean_p[1, 1])
+    chi_xf = virial_factor * (v[0, 0] - v[1, 1])
+    chi_er = chi_sp + chi_xf
     eta_er = eta_sp + eta_xf
     return {
         "eta_T": float(eta_h + eta_er),
@@ -132,6 +136,8 @@ def monolayer_rheology(stresslets_hydrodynamic, stresslets_interparticle, virial
         "chi_T": float(chi_h + chi_er),
         "chi_H": float(chi_h),
         "chi_ER": float(chi_er),
+        "chi_SP": float(chi_sp),
+        "chi_xF": float(chi_xf),
     }
 
 

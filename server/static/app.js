@@ -367,7 +367,8 @@ class JobsView extends View {
 const RHEOLOGY_LABELS = {
   eta_T: "η_T total viscosity", eta_H: "η_H hydrodynamic", eta_SP: "η_SP particle stresslet",
   eta_xF: "η_xF interparticle force", eta_ER: "η_ER electrorheological", chi_T: "χ_T normal stress difference",
-  chi_H: "χ_H hydrodynamic", chi_ER: "χ_ER electrorheological", energy: "W/N electrostatic energy",
+  chi_H: "χ_H hydrodynamic", chi_ER: "χ_ER electrorheological", chi_SP: "χ_SP particle stresslet",
+  chi_xF: "χ_xF interparticle force", energy: "W/N electrostatic energy",
 };
 
 class JobView extends View {

@@ -61,7 +61,7 @@ def test_submit_run_poll_and_read_every_result(http, tmp_path):
     expected = io.rheology_summary(reference)
     assert rheology["provisional"] is False
     assert set(rheology["values"]) == {"eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER",
-                                       "chi_T", "chi_H", "chi_ER", "energy"}
+                                       "chi_T", "chi_H", "chi_ER", "chi_SP", "chi_xF", "energy"}
     for name, item in expected["values"].items():
         assert rheology["values"][name]["mean"] == pytest.approx(item["mean"], rel=1e-12)
         assert rheology["values"][name]["ci95"] == pytest.approx(item["ci95"], rel=1e-12)
