@@ -378,7 +378,7 @@ def test_files_of_older_versions_without_the_chi_split_still_read(tmp_path):
     """Files written before chi_SP and chi_xF were recorded hold no such series: the summary and the default
     reads skip them, and asking for them by name is a clear error."""
     path = tmp_path / "old.h5"
-    write_run(path, range(30))
+    write_run(path, range(30), checkpoint_every=29)  # checkpoints at steps 0 and 29
     with h5py.File(path, "a") as f:
         del f["observables/chi_SP"], f["observables/chi_xF"]
     assert "chi_SP" not in read_observables(path) and "chi_ER" in read_observables(path)
@@ -386,6 +386,12 @@ def test_files_of_older_versions_without_the_chi_split_still_read(tmp_path):
     assert "chi_ER" in summary["values"] and "chi_SP" not in summary["values"]
     with pytest.raises(ValueError, match="holds no series.*chi_xF.*older ersim"):
         read_observables(path, names=["chi_ER", "chi_xF"])
+    assert read_progress(path)["step"] == 29
+    with RunWriter.open_existing(path) as w:  # resuming such a file keeps its layout
+        w.append_frame(30, 3.0, lattice_at(0.0), positions_at(30))
+        w.append_observables(30, 3.0, observables_at(30))
+    series = read_observables(path)
+    assert "chi_SP" not in series and series["eta_T"]["step"][-1] == 30 and len(series["chi_ER"]["step"]) == 31
 
 def _ersim(*args):
     env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))

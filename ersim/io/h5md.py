@@ -114,7 +114,8 @@ def _create_series(group: h5py.Group, value_shape: tuple[int, ...], chunk_len: i
     value.attrs["ersim_unit"] = value_unit
 
 
-def _create_layout(f: h5py.File, config_json: str, n_particles: int, shear: bool, author: str) -> None:
+def _create_layout(f: h5py.File, config_json: str, n_particles: int, shear: bool, author: str,
+                   observable_names: tuple[str, ...] = OBSERVABLE_NAMES) -> None:
     """Create every group, dataset and attribute of an empty results file (before SWMR starts)."""
     f.attrs["ersim_format"] = FORMAT_NAME
     f.attrs["ersim_format_version"] = FORMAT_VERSION
@@ -134,7 +135,7 @@ def _create_layout(f: h5py.File, config_json: str, n_particles: int, shear: bool
     box.attrs["boundary"] = np.array([b"periodic"] * 3, dtype="S8")
     _create_series(box.create_group("edges"), (3, 3), _SERIES_CHUNK, time_unit, "a")
     observables = f.create_group("observables")
-    for name in OBSERVABLE_NAMES:
+    for name in observable_names:
         _create_series(observables.create_group(name), (), _SERIES_CHUNK, time_unit,
                        _observable_unit(name, shear))
 
@@ -229,9 +230,16 @@ def series_length(group: h5py.Group, refresh: bool = False) -> int:
     return int(unwritten[0])
 
 
+def held_observables(f: h5py.File) -> tuple[str, ...]:
+    """The OBSERVABLE_NAMES a file has series for: a file keeps the layout it was created with (files of
+    ersim before chi_SP and chi_xF were recorded lack those two)."""
+    group = f["observables"]
+    return tuple(name for name in OBSERVABLE_NAMES if name in group)
+
+
 def series_groups(f: h5py.File) -> list[h5py.Group]:
-    """Every time series of a results file: positions, box edges, then the observables."""
-    return [f[_POSITION], f[_EDGES]] + [f[f"observables/{name}"] for name in OBSERVABLE_NAMES]
+    """Every time series of a results file: positions, box edges, then the observables it holds."""
+    return [f[_POSITION], f[_EDGES]] + [f[f"observables/{name}"] for name in held_observables(f)]
 
 
 def check_format(f: h5py.File, path) -> None:
@@ -401,7 +409,10 @@ class RunWriter:
         self._maybe_flush()
 
     def append_observables(self, step: int, time: float, values: dict) -> None:
-        """Append one sample of each named observable (names from OBSERVABLE_NAMES, float values)."""
+        """Append one sample of each named observable (names from OBSERVABLE_NAMES, float values).
+
+        Names the file has no series for (a file of an older layout, :func:`held_observables`) are dropped.
+        """
         step, time = _validate_step_time(step, time)
         if not isinstance(values, dict) or not values:
             raise ValueError("values must be a non-empty dict of observable name -> float")
@@ -411,9 +422,11 @@ class RunWriter:
         for name, value in values.items():
             if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise ValueError(f"observable {name!r} must be a real number, got {value!r}")
-            self._check_step(f"/observables/{name}", step)
+            if f"/observables/{name}" in self._groups:
+                self._check_step(f"/observables/{name}", step)
         for name, value in values.items():
-            self._queue(f"/observables/{name}", step, time, float(value))
+            if f"/observables/{name}" in self._groups:
+                self._queue(f"/observables/{name}", step, time, float(value))
         self._maybe_flush()
 
     def _check_step(self, series: str, step: int) -> None:
@@ -544,7 +557,7 @@ def _copy_to_checkpoint(path: Path, tmp: Path) -> None:
         n_particles = int(src[_POSITION]["value"].shape[1])
         with h5py.File(tmp, "x", libver="latest") as dst:
             _create_layout(dst, config_json, n_particles, bool(json.loads(config_json)["shear"]),
-                           src["h5md/author"].attrs.get("name", "ersim"))
+                           src["h5md/author"].attrs.get("name", "ersim"), held_observables(src))
             for group in series_groups(src):
                 n = series_length(group)
                 n_keep = int(np.searchsorted(group["step"][:n], keep_through, side="right"))

@@ -216,8 +216,9 @@ def get_observables(
                               "type": "value_error"}])
     _check_window(start, stop)
     job = load_job(store, job_id)
-    data = results.read(job, settings.data_dir, "read_observables", names=wanted, start=start, stop=stop,
-                        stride=stride)
+    # without names: every series the file holds (a file of an older layout lacks chi_SP and chi_xF)
+    data = results.read(job, settings.data_dir, "read_observables", names=wanted if names else None, start=start,
+                        stop=stop, stride=stride)
     total = sum(len(series["value"]) for series in data.values())
     if total > settings.max_series_points:
         raise unprocessable([{"field": "query.stride", "loc": ["query", "stride"],
