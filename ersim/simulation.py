@@ -41,8 +41,11 @@ def _integrator(model: MonolayerModel, settings: IntegratorSettings | None = Non
     return ShearedCellIntegrator(model.velocity, model.lx, model.ly, model.lz, model.shear_rate, settings)
 
 
-def initial_positions(config: SimulationConfig) -> np.ndarray:
-    """Starting centres (N, 3) [a] of a run: given, random (seeded), or chains formed by the field."""
+def initial_positions(config: SimulationConfig, settings: IntegratorSettings | None = None) -> np.ndarray:
+    """Starting centres (N, 3) [a] of a run: given, random (seeded), or chains formed by the field.
+
+    The chains are formed with the run's integrator ``settings`` (so with its contact floor).
+    """
     model = MonolayerModel(config)
     lattice = model.lattice(0.0)
     if config.initial_positions is not None:
@@ -62,8 +65,9 @@ def initial_positions(config: SimulationConfig) -> np.ndarray:
         }
     )
     chain_model = MonolayerModel(chain_config)
-    state = IntegratorState(positions=positions, strain=0.0, time=0.0, step=0, dt=IntegratorSettings().dt_initial)
-    return _integrator(chain_model).advance(state, CHAIN_FORMATION_TIME).positions
+    settings = settings or IntegratorSettings()
+    state = IntegratorState(positions=positions, strain=0.0, time=0.0, step=0, dt=settings.dt_initial)
+    return _integrator(chain_model, settings).advance(state, CHAIN_FORMATION_TIME).positions
 
 
 def _output_times(config: SimulationConfig) -> np.ndarray:
@@ -132,7 +136,7 @@ def _run(config, path: Path, resume, on_checkpoint, settings) -> Progress:
         checkpoint = None
     with writer:
         if checkpoint is None:
-            positions = initial_positions(config)
+            positions = initial_positions(config, settings)
             state = IntegratorState(positions, 0.0, 0.0, 0, (settings or IntegratorSettings()).dt_initial)
             frame = 0
             _record(writer, model, state)
