@@ -45,6 +45,12 @@ class SimulationConfig(BaseModel):
     initial: Literal["random", "chained"] = Field(
         "random", description="random non-overlapping start, or chains formed by a field-only run"
     )
+    contact_gap: float = Field(
+        1e-6, ge=1e-9, le=1e-3,
+        description="contact floor [a]: the smallest surface gap kept by the hard-sphere projection, a surface-"
+                    "roughness scale (lubrication alone lets an attracted pair close to round-off); at Ma <= 1e-4 "
+                    "the rheology depends on it (README, Validation)",
+    )
     initial_positions: list[tuple[float, float, float]] | None = Field(
         None, description="explicit starting centres (N x 3) [a]; overrides `initial`"
     )

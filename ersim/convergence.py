@@ -6,7 +6,7 @@ others held at the baseline:
 
 * ``seed``        -- the random start (and so the chained start made from it): the run-to-run spread;
 * ``tolerance``   -- the step-error tolerance of the adaptive Heun integrator [a per step];
-* ``contact_gap`` -- the contact floor of the hard-sphere projection [a];
+* ``contact_gap`` -- the contact floor of the hard-sphere projection [a] (SimulationConfig.contact_gap);
 * ``duration``    -- the simulated time T [1/gamma_dot];
 * ``n``           -- the number of spheres in the (square) cell, at the same area fraction.
 
@@ -59,11 +59,11 @@ def study_variants(
     sizes: list[int],
 ) -> list[Variant]:
     """Baseline (first value of every list, ``base`` otherwise) plus one variant per further value."""
-    settings = IntegratorSettings(tolerance=tolerances[0], contact_gap=contact_gaps[0])
-    config = base.model_copy(
-        update={"seed": seeds[0], "duration": durations[0], "n_particles": sizes[0]}
+    settings = IntegratorSettings(tolerance=tolerances[0])
+    config = SimulationConfig.model_validate(
+        {**base.model_dump(), "seed": seeds[0], "duration": durations[0], "n_particles": sizes[0],
+         "contact_gap": contact_gaps[0]}
     )
-    config = SimulationConfig.model_validate(config.model_dump())  # re-validate the updated fields
     variants = [Variant("baseline", "baseline", config, settings)]
 
     def config_with(**update) -> SimulationConfig:
@@ -74,7 +74,7 @@ def study_variants(
         Variant(f"tol{_number_label(t)}", "tolerance", config, replace(settings, tolerance=t)) for t in tolerances[1:]
     ]
     variants += [
-        Variant(f"gap{_number_label(g)}", "contact_gap", config, replace(settings, contact_gap=g))
+        Variant(f"gap{_number_label(g)}", "contact_gap", config_with(contact_gap=g), settings)
         for g in contact_gaps[1:]
     ]
     variants += [Variant(f"T{_number_label(d)}", "duration", config_with(duration=d), settings) for d in durations[1:]]
@@ -82,11 +82,11 @@ def study_variants(
     return variants
 
 
-def _run_variant(config_json: str, tolerance: float, contact_gap: float, path: str) -> float:
+def _run_variant(config_json: str, tolerance: float, path: str) -> float:
     from ersim.simulation import run_simulation
 
     config = SimulationConfig.model_validate_json(config_json)
-    settings = IntegratorSettings(tolerance=tolerance, contact_gap=contact_gap)
+    settings = IntegratorSettings(tolerance=tolerance)
     start = time.perf_counter()
     run_simulation(config, path, resume=True, settings=settings)
     return time.perf_counter() - start
@@ -99,8 +99,7 @@ def run_study(variants: list[Variant], outdir: Path, processes: int) -> dict[str
     with ProcessPoolExecutor(max_workers=processes) as pool:
         jobs = {
             pool.submit(
-                _run_variant, v.config.model_dump_json(), v.settings.tolerance, v.settings.contact_gap,
-                str(outdir / v.filename),
+                _run_variant, v.config.model_dump_json(), v.settings.tolerance, str(outdir / v.filename),
             ): v
             for v in variants
         }
@@ -129,7 +128,7 @@ def study_rows(variants: list[Variant], outdir: Path, walls: dict[str, float]) -
                 "seed": v.config.seed,
                 "duration": v.config.duration,
                 "tolerance": v.settings.tolerance,
-                "contact_gap": v.settings.contact_gap,
+                "contact_gap": v.config.contact_gap,
                 "values": {name: (values[name]["mean"], values[name]["ci95"]) for name in STUDY_NAMES},
                 "tau": math.nan if math.isinf(mason) else eta_t * mason,
                 "steps": read_progress(path)["step"],

@@ -8,7 +8,7 @@ its last frame and continues exactly as if it had never stopped (the integrator 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
@@ -37,14 +37,22 @@ class Progress:
     finished: bool
 
 
+def run_settings(config: SimulationConfig, settings: IntegratorSettings | None = None) -> IntegratorSettings:
+    """The integrator settings of a run: ``settings`` (default IntegratorSettings()) with the config's
+    contact floor, which is part of the model and so recorded in the results file with the config."""
+    return replace(settings or IntegratorSettings(), contact_gap=config.contact_gap)
+
+
 def _integrator(model: MonolayerModel, settings: IntegratorSettings | None = None) -> ShearedCellIntegrator:
-    return ShearedCellIntegrator(model.velocity, model.lx, model.ly, model.lz, model.shear_rate, settings)
+    return ShearedCellIntegrator(
+        model.velocity, model.lx, model.ly, model.lz, model.shear_rate, run_settings(model.config, settings)
+    )
 
 
 def initial_positions(config: SimulationConfig, settings: IntegratorSettings | None = None) -> np.ndarray:
     """Starting centres (N, 3) [a] of a run: given, random (seeded), or chains formed by the field.
 
-    The chains are formed with the run's integrator ``settings`` (so with its contact floor).
+    The chains are formed with the run's integrator ``settings`` and contact floor.
     """
     model = MonolayerModel(config)
     lattice = model.lattice(0.0)
@@ -65,9 +73,9 @@ def initial_positions(config: SimulationConfig, settings: IntegratorSettings | N
         }
     )
     chain_model = MonolayerModel(chain_config)
-    settings = settings or IntegratorSettings()
-    state = IntegratorState(positions=positions, strain=0.0, time=0.0, step=0, dt=settings.dt_initial)
-    return _integrator(chain_model, settings).advance(state, CHAIN_FORMATION_TIME).positions
+    integrator = _integrator(chain_model, settings)
+    state = IntegratorState(positions=positions, strain=0.0, time=0.0, step=0, dt=integrator.settings.dt_initial)
+    return integrator.advance(state, CHAIN_FORMATION_TIME).positions
 
 
 def _output_times(config: SimulationConfig) -> np.ndarray:
@@ -137,7 +145,7 @@ def _run(config, path: Path, resume, on_checkpoint, settings) -> Progress:
     with writer:
         if checkpoint is None:
             positions = initial_positions(config, settings)
-            state = IntegratorState(positions, 0.0, 0.0, 0, (settings or IntegratorSettings()).dt_initial)
+            state = IntegratorState(positions, 0.0, 0.0, 0, integrator.settings.dt_initial)
             frame = 0
             _record(writer, model, state)
             writer.write_checkpoint(state.step, state.time, _state_to_checkpoint(state, frame))

@@ -13,6 +13,14 @@ def test_defaults_are_the_papers_case():
     assert (c.n_particles, c.area_fraction, c.eps_ratio, c.sheet_spacing) == (25, 0.4, 4.0, 16.0)
     assert c.beta == pytest.approx(0.5)
     assert c.mason_number == math.inf and not c.has_field
+    assert c.contact_gap == 1e-6
+
+
+def test_a_stored_config_without_contact_gap_is_the_default_floor():
+    """Results files written before contact_gap was a config field resume as the 1e-6 floor they ran with."""
+    old = '{"mason": 0.0001, "seed": 1, "initial": "chained"}'
+    assert SimulationConfig.model_validate_json(old).canonical_json() == SimulationConfig(
+        mason=1e-4, seed=1, initial="chained", contact_gap=1e-6).canonical_json()
 
 
 def test_mason_forms():
@@ -34,6 +42,8 @@ def test_bad_configs_name_the_field():
         ({"duration": 1.0, "output_interval": 2.0}, "output_interval"),
         ({"n_particles": 2, "initial_positions": [[0, 0, 0]]}, "initial_positions"),
         ({"mason": 1e-2, "near_field": True, "eps_ratio": 100.0}, "near_field"),
+        ({"contact_gap": 0.0}, "contact_gap"),
+        ({"contact_gap": 1e-2}, "contact_gap"),
     ]
     for kwargs, message in cases:
         with pytest.raises(ValidationError, match=message):

@@ -84,7 +84,7 @@ def test_convergence_study_varies_one_factor_at_a_time():
         differs = {
             "seed": v.config.seed != 1,
             "tolerance": v.settings.tolerance != 2e-4,
-            "contact_gap": v.settings.contact_gap != 1e-6,
+            "contact_gap": v.config.contact_gap != 1e-6,
             "duration": v.config.duration != 10.1,
             "n": v.config.n_particles != 25,
         }

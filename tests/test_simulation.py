@@ -141,7 +141,6 @@ def test_rigid_pair_has_no_interparticle_shear_or_normal_stress(angle):
 def test_chained_start_forms_with_the_runs_contact_floor():
     """The chains of the chained start (paper Fig. 4(b)) touch at the run's own contact floor, so a run with a
     coarser floor starts from gaps it accepts (with the default floor they close to ~1e-6)."""
-    from ersim.dynamics.integrator import IntegratorSettings
     from ersim.geometry import minimum_gap, sheared_lattice
     from ersim.simulation import initial_positions
 
@@ -149,6 +148,6 @@ def test_chained_start_forms_with_the_runs_contact_floor():
     model = MonolayerModel(cfg)
     lattice = sheared_lattice(model.lx, model.ly, model.lz, 0.0)
     fine = minimum_gap(initial_positions(cfg), lattice)
-    coarse = minimum_gap(initial_positions(cfg, IntegratorSettings(contact_gap=1e-3)), lattice)
+    coarse = minimum_gap(initial_positions(cfg.model_copy(update={"contact_gap": 1e-3})), lattice)
     assert 0.5e-6 <= fine < 1e-4  # chains touch at the default floor
     assert 0.5e-3 <= coarse <= 2e-3 * (1 + 1e-9)
