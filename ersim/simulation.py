@@ -75,7 +75,8 @@ def initial_positions(config: SimulationConfig, settings: IntegratorSettings | N
     chain_model = MonolayerModel(chain_config)
     integrator = _integrator(chain_model, settings)
     state = IntegratorState(positions=positions, strain=0.0, time=0.0, step=0, dt=integrator.settings.dt_initial)
-    return integrator.advance(state, CHAIN_FORMATION_TIME).positions
+    with threadpool_limits(limits=1, user_api="blas"):  # small dense solves: threads only cost (README)
+        return integrator.advance(state, CHAIN_FORMATION_TIME).positions
 
 
 def _output_times(config: SimulationConfig) -> np.ndarray:
