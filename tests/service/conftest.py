@@ -142,6 +142,29 @@ def wait_for(predicate, timeout: float, interval: float = 0.1, what: str = "cond
     raise TimeoutError(f"{what} not reached in {timeout} s")
 
 
+def run_log(path: Path) -> list[tuple[str, int, int]]:
+    """The toy runner's log of runs: (results file name, worker pid, frame it started from) per line."""
+    return [(name, int(pid), int(k)) for name, pid, k in (line.split() for line in path.read_text().splitlines())]
+
+
+def assert_same_as_uninterrupted(path: Path, config: dict, tmp_path: Path) -> None:
+    """The results file ``path`` holds exactly what one uninterrupted toy run of ``config`` writes."""
+    import numpy as np
+    import toy_runner
+
+    from ersim import io
+    from ersim.config import SimulationConfig
+
+    reference = tmp_path / f"reference-{config.get('seed', 0)}.h5"
+    toy_runner.run_toy(SimulationConfig(**config), reference)
+    got, want = io.read_observables(path), io.read_observables(reference)
+    for name in want:
+        np.testing.assert_array_equal(got[name]["step"], want[name]["step"])
+        np.testing.assert_array_equal(got[name]["value"], want[name]["value"])
+    frames, want_frames = io.read_trajectory(path), io.read_trajectory(reference)
+    np.testing.assert_array_equal(frames["positions"], want_frames["positions"])
+
+
 @pytest.fixture(scope="session")
 def pg_session_database():
     """One PostgreSQL database for the session (URL, name); dropped at the end."""

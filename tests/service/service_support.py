@@ -21,9 +21,11 @@ else:
     sys.modules[_NAME] = _module
     _spec.loader.exec_module(_module)
 
+assert_same_as_uninterrupted = _module.assert_same_as_uninterrupted
 expire_leases = _module.expire_leases
 free_port = _module.free_port
 service_env = _module.service_env
+run_log = _module.run_log
 ServerProcess = _module.ServerProcess
 start_worker = _module.start_worker
 wait_for = _module.wait_for

@@ -15,10 +15,9 @@ import time
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
 import pg
 import pytest
-from service_support import ServerProcess, service_env, wait_for
+from service_support import ServerProcess, assert_same_as_uninterrupted, run_log, service_env, wait_for
 
 from ersim.config import SimulationConfig
 from server.store import JobStore, make_engine
@@ -26,7 +25,6 @@ from server.store.queue import resolve_result_path
 from worker.loop import Worker
 from worker.wakeup import NotifyWaiter
 
-io = pytest.importorskip("ersim.io")
 toy_runner = pytest.importorskip("toy_runner")
 
 TINY = {"n_particles": 3, "duration": 0.2, "output_interval": 0.1}  # 2 outputs, one checkpoint
@@ -40,19 +38,6 @@ def start_worker(url: str, results_dir: Path, log_dir: Path, *extra: str, **env:
         [sys.executable, "-m", "ersim", "worker", "--database-url", url, "--results-dir", str(results_dir),
          "--no-migrate", *extra],
         env=service_env(**env), stdout=log, stderr=subprocess.STDOUT, cwd=log_dir)
-
-
-def run_log(path: Path) -> list[tuple[str, int, int]]:
-    return [(name, int(pid), int(k)) for name, pid, k in (line.split() for line in path.read_text().splitlines())]
-
-
-def assert_same_as_uninterrupted(path: Path, config: dict, tmp_path: Path) -> None:
-    reference = tmp_path / f"reference-{config['seed']}.h5"
-    toy_runner.run_toy(SimulationConfig(**config), reference)
-    got, want = io.read_observables(path), io.read_observables(reference)
-    for name in want:
-        np.testing.assert_array_equal(got[name]["step"], want[name]["step"])
-        np.testing.assert_array_equal(got[name]["value"], want[name]["value"])
 
 
 def logs(directory: Path) -> str:

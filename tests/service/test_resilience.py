@@ -13,11 +13,9 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from service_support import ServerProcess, wait_for
-from ersim.config import SimulationConfig
+from service_support import ServerProcess, assert_same_as_uninterrupted, run_log, wait_for
 
 io = pytest.importorskip("ersim.io")
-toy_runner = pytest.importorskip("toy_runner")
 
 SMALL = {"n_particles": 4, "duration": 1.0, "output_interval": 0.05}
 MEDIUM = {"n_particles": 5, "duration": 6.0, "output_interval": 0.05}  # 120 outputs, 24 checkpoints
@@ -26,21 +24,6 @@ MEDIUM = {"n_particles": 5, "duration": 6.0, "output_interval": 0.05}  # 120 out
 def rows(data_dir, query: str) -> list:
     with sqlite3.connect(data_dir / "ersim.db") as conn:
         return conn.execute(query).fetchall()
-
-
-def run_log(path) -> list[tuple[str, int, int]]:
-    return [(name, int(pid), int(k)) for name, pid, k in (line.split() for line in path.read_text().splitlines())]
-
-
-def assert_same_as_uninterrupted(path, config: dict, tmp_path) -> None:
-    reference = tmp_path / f"reference-{config.get('seed', 0)}.h5"
-    toy_runner.run_toy(SimulationConfig(**config), reference)
-    got, want = io.read_observables(path), io.read_observables(reference)
-    for name in want:
-        np.testing.assert_array_equal(got[name]["step"], want[name]["step"])
-        np.testing.assert_array_equal(got[name]["value"], want[name]["value"])
-    frames, want_frames = io.read_trajectory(path), io.read_trajectory(reference)
-    np.testing.assert_array_equal(frames["positions"], want_frames["positions"])
 
 
 def test_four_workers_drain_forty_jobs_without_running_any_twice(tmp_path, record_property):
