@@ -216,9 +216,9 @@ def main(argv: list[str]) -> int:
     if args.target == "convergence":
         return _convergence(args, outdir)
     try:
-        masons = None if args.mason is None else [float(m) for m in args.mason.split(",")]
-    except ValueError:
-        print(f"ersim reproduce: --mason must be comma-separated numbers, got {args.mason!r}", file=sys.stderr)
+        masons = None if args.mason is None else _number_list(args.mason, float, "--mason")
+    except ValueError as exc:
+        print(f"ersim reproduce: {exc}", file=sys.stderr)
         return 2
     if args.processes < 1:
         print("ersim reproduce: --processes must be >= 1", file=sys.stderr)
@@ -269,7 +269,7 @@ def _convergence(args, outdir: Path) -> int:
         if args.near_field == "both":
             raise ValueError("convergence needs --near-field yes or no")
         near_field = args.near_field == "yes"
-        matches = [c for c in select_cases(False, args.near_field, [mason])]
+        matches = select_cases(False, args.near_field, [mason])
         case = matches[0] if matches else PaperCase(25, "square", near_field, mason, 10.0, {})
         seeds = _number_list(args.seeds, int, "--seeds") if args.seeds else [args.seed]
         durations = _number_list(args.durations, float, "--durations") if args.durations else [case.duration]

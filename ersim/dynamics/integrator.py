@@ -16,9 +16,9 @@ Contact floor. Lubrication alone cannot hold a finite attractive force apart: tw
 by a force F close their gap as d xi/dt ~ -4 F xi, i.e. exponentially, and reach round-off within a few
 time units at small Ma. The integrator therefore keeps every gap >= ``contact_gap`` / 2 (``contact_gap`` is
 a surface-roughness scale, default 1e-6 a) by a hard-sphere projection: after each (sub)step, pairs closer
-than 2 + contact_gap are moved apart symmetrically along their line of centres (to a gap of 2 contact_gap). This acts only on the
-normal approach of touching pairs (where the lubrication velocity is already O(contact_gap)); it adds no
-force to the model and its count is reported.
+than 2 + contact_gap are moved apart symmetrically along their line of centres (to a gap of 2 contact_gap).
+This acts only on the normal approach of touching pairs (where the lubrication velocity is already
+O(contact_gap)); it adds no force to the model and its count is reported.
 Only the deterministic quantities (positions, strain, time, dt) enter, so a run is reproducible and a
 restart from a checkpoint continues bit for bit.
 """

@@ -422,11 +422,12 @@ class RunWriter:
         for name, value in values.items():
             if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise ValueError(f"observable {name!r} must be a real number, got {value!r}")
-            if f"/observables/{name}" in self._groups:
-                self._check_step(f"/observables/{name}", step)
-        for name, value in values.items():
-            if f"/observables/{name}" in self._groups:
-                self._queue(f"/observables/{name}", step, time, float(value))
+        series = {f"/observables/{name}": float(value) for name, value in values.items()
+                  if f"/observables/{name}" in self._groups}
+        for name in series:
+            self._check_step(name, step)
+        for name, value in series.items():
+            self._queue(name, step, time, value)
         self._maybe_flush()
 
     def _check_step(self, series: str, step: int) -> None:

@@ -20,6 +20,7 @@ from ersim.io.h5md import (
     OBSERVABLE_NAMES,
     NotAnErsimFileError,
     check_format,
+    held_observables,
     load_checkpoint,
     series_groups,
     series_length,
@@ -126,7 +127,7 @@ def read_observables(path, names=None, start=None, stop=None, stride=1) -> dict:
         raise ValueError(f"unknown observables {unknown}; known: {list(OBSERVABLE_NAMES)}")
     out = {}
     with open_results(path) as f:
-        held = set(f["observables"])
+        held = held_observables(f)
         missing = [name for name in names if name not in held]
         if missing and not every:
             raise ValueError(f"{path} holds no series {missing} (written by an older ersim)")
