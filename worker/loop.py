@@ -53,6 +53,18 @@ log = logging.getLogger("ersim.worker")
 Runner = Callable[..., object]
 
 
+@contextmanager
+def riding_out_transient(what: str):
+    """Log and swallow a transient database error (busy, restarting, dropped connection) raised by ``what``;
+    any other error propagates. The caller's next attempt (heartbeat, claim, checkpoint) is the retry."""
+    try:
+        yield
+    except DBAPIError as exc:
+        if not is_transient(exc):
+            raise
+        log.warning("%s failed (%s); retrying", what, exc.orig)
+
+
 class EngineUnavailable(RuntimeError):
     """The simulation runner cannot be imported."""
 
@@ -181,16 +193,12 @@ class Worker:
         ran, idle_since = 0, time.monotonic()
         try:
             while not self.should_stop() and (max_jobs is None or ran < max_jobs):
-                try:
+                with riding_out_transient(f"worker {self.id}: claim or run"):  # a lost lease is reclaimed
                     if self.run_once():
                         ran, idle_since = ran + 1, time.monotonic()
                         continue
                     if burst:
                         break
-                except DBAPIError as exc:  # database busy or briefly unreachable: a lost lease is reclaimed
-                    if not is_transient(exc):
-                        raise
-                    log.warning("worker %s: database error (%s); retrying", self.id, exc.orig)
                 if idle_timeout is not None and time.monotonic() - idle_since >= idle_timeout:
                     log.info("worker %s: idle for %.0f s; exiting", self.id, idle_timeout)
                     break
@@ -212,12 +220,8 @@ class Worker:
         while not self.should_stop() and (left := deadline - time.monotonic()) > 0:
             if self.waiter.wait(min(left, self.heartbeat_seconds), self.stop_event):
                 return
-            try:
+            with riding_out_transient(f"worker {self.id}: idle heartbeat"):
                 self.store.worker_heartbeat(self.id, None)
-            except DBAPIError as exc:
-                if not is_transient(exc):
-                    raise
-                log.warning("worker %s: idle heartbeat failed (%s)", self.id, exc.orig)
 
     def _persist(self, what: str, write: Callable[[], bool]) -> bool:
         """Run a job-outcome write, retrying through transient database errors; returns its result."""
@@ -264,15 +268,12 @@ class Worker:
 
         def on_checkpoint(progress) -> bool:
             """Publish the position of the checkpoint the runner has just written and fsynced."""
-            try:
+            # on a transient error the progress is recorded at the next checkpoint; the lease thread retries
+            with riding_out_transient(f"job {job.id}: progress record"):
                 lease.record(self.store.heartbeat(
                     job.id, job.lease_token, self.lease_seconds,
                     step=int(progress.step), time=float(progress.time), fraction=float(progress.fraction),
                 ))
-            except DBAPIError as exc:  # progress is recorded at the next checkpoint; the lease thread retries
-                if not is_transient(exc):
-                    raise
-                log.warning("job %s: progress not recorded (%s)", job.id, exc.orig)
             return keep_going()
 
         with exclusive_file_lock(path.with_name(path.name + ".lock"), keep_going) as locked:
