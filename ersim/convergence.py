@@ -27,6 +27,7 @@ from pathlib import Path
 
 from ersim.config import SimulationConfig
 from ersim.dynamics.integrator import IntegratorSettings
+from ersim.reproduce import format_mean_ci
 
 STUDY_NAMES = ("eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER", "chi_T", "chi_H", "chi_ER")
 
@@ -145,14 +146,11 @@ def print_study(rows: list[dict], paper: dict | None, mason: float, stream=sys.s
     print(header, file=stream)
     print("-" * len(header), file=stream)
     if paper:
-        cells = []
-        for c in columns:
-            mean, ci = paper.get(c, (None, None))
-            cells.append("-" if mean is None else f"{mean:.4g}" + (f" +- {ci:.2g}" if ci is not None else ""))
+        cells = [format_mean_ci(*paper.get(c, (None, None))) for c in columns]
         tau = paper["eta_T"][0] * mason if "eta_T" in paper and not math.isinf(mason) else math.nan
         print(f"{'paper':12s} " + " ".join(f"{c:>16s}" for c in cells) + f" {tau:7.3g}", file=stream)
     for r in rows:
-        cells = [f"{r['values'][c][0]:.4g} +- {r['values'][c][1]:.2g}" for c in columns]
+        cells = [format_mean_ci(*r["values"][c]) for c in columns]
         print(
             f"{r['label']:12s} " + " ".join(f"{c:>16s}" for c in cells)
             + f" {r['tau']:7.3g} {r['steps']:7d} {r['wall']:7.0f}",

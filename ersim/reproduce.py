@@ -141,7 +141,8 @@ def run_cases(cases, outdir: Path, duration, seed, output_interval, processes) -
     return walls
 
 
-def _fmt(mean: float | None, ci: float | None) -> str:
+def format_mean_ci(mean: float | None, ci: float | None) -> str:
+    """``mean +- ci`` as the tables print it ("-" without a mean, the mean alone without a ci)."""
     if mean is None:
         return "-"
     return f"{mean:.4g}" + (f" +- {ci:.2g}" if ci is not None else "")
@@ -180,8 +181,8 @@ def print_table(rows, stream=sys.stdout) -> None:
     for r in rows:
         ratio = "-" if not r["ours"] or not r["paper"] else f"{r['ours'] / r['paper']:.2f}"
         print(
-            f"{r['case']:28s} {r['name']:7s} {_fmt(r['ours'], r['ours_ci']):>20s} "
-            f"{_fmt(r['paper'], r['paper_ci']):>20s} {ratio:>7s}",
+            f"{r['case']:28s} {r['name']:7s} {format_mean_ci(r['ours'], r['ours_ci']):>20s} "
+            f"{format_mean_ci(r['paper'], r['paper_ci']):>20s} {ratio:>7s}",
             file=stream,
         )
 
