@@ -27,7 +27,7 @@ from pathlib import Path
 
 from ersim.config import SimulationConfig
 from ersim.dynamics.integrator import IntegratorSettings
-from ersim.reproduce import format_mean_ci
+from ersim.reproduce import check_reusable, format_mean_ci
 
 STUDY_NAMES = ("eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER", "chi_T", "chi_H", "chi_ER")
 
@@ -96,6 +96,8 @@ def _run_variant(config_json: str, tolerance: float, path: str) -> float:
 def run_study(variants: list[Variant], outdir: Path, processes: int) -> dict[str, float]:
     """Run every variant (in parallel processes); returns wall seconds per label (0 for reused files)."""
     outdir.mkdir(parents=True, exist_ok=True)
+    for v in variants:
+        check_reusable(outdir / v.filename, v.config)
     walls: dict[str, float] = {}
     with ProcessPoolExecutor(max_workers=processes) as pool:
         jobs = {

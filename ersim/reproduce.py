@@ -123,9 +123,20 @@ def _run_case(config_json: str, path: str) -> tuple[str, float]:
     return path, time.perf_counter() - start
 
 
+def check_reusable(path: Path, config: SimulationConfig) -> None:
+    """ValueError unless ``path`` is absent or holds a run of ``config`` (which it then resumes or reuses)."""
+    if path.exists():
+        from ersim.io import read_config
+
+        if SimulationConfig.model_validate(read_config(path)).canonical_json() != config.canonical_json():
+            raise ValueError(f"{path} holds a run of a different config; choose another --outdir or remove it")
+
+
 def run_cases(cases, outdir: Path, duration, seed, output_interval, processes) -> dict[str, float]:
     """Run every case (in parallel processes); returns wall seconds per case name."""
     outdir.mkdir(parents=True, exist_ok=True)
+    for case in cases:
+        check_reusable(outdir / f"{case.name}.h5", case.config(duration, seed, output_interval))
     walls: dict[str, float] = {}
     jobs = {}
     with ProcessPoolExecutor(max_workers=processes) as pool:
@@ -236,7 +247,11 @@ def main(argv: list[str]) -> int:
     if not cases:
         print("ersim reproduce: no paper case matches the options", file=sys.stderr)
         return 2
-    walls = run_cases(cases, outdir, args.duration, args.seed, args.output_interval, args.processes)
+    try:
+        walls = run_cases(cases, outdir, args.duration, args.seed, args.output_interval, args.processes)
+    except ValueError as exc:
+        print(f"ersim reproduce: {exc}", file=sys.stderr)
+        return 2
     names = VISCOSITIES if args.target == "table2" else NORMAL_STRESSES
     rows = comparison_rows(cases, outdir, names)
     print_table(rows)
@@ -287,7 +302,11 @@ def _convergence(args, outdir: Path) -> int:
     except ValueError as exc:
         print(f"ersim reproduce: {exc}", file=sys.stderr)
         return 2
-    walls = run_study(variants, outdir, args.processes)
+    try:
+        walls = run_study(variants, outdir, args.processes)
+    except ValueError as exc:
+        print(f"ersim reproduce: {exc}", file=sys.stderr)
+        return 2
     print(f"N = {variants[0].config.n_particles} (baseline), Ma = {args.mason}, near field {'yes' if near_field else 'no'}; "
           f"wall s: this invocation (0: file reused)")
     print_study(study_rows(variants, outdir, walls), case.paper or None, mason)

@@ -103,6 +103,10 @@ def test_convergence_command_prints_the_study_beside_the_paper(tmp_path):
     assert set(rows) == {"paper", "baseline", "seed2", "gap0.0001"}
     assert rows["paper"][1] == "3.68"  # Table II, N = 25, Ma = 0.1, no near field
     assert sorted(p.name for p in tmp_path.glob("*.h5")) == ["baseline.h5", "gap0.0001.h5", "seed2.h5"]
+    stale = ersim("reproduce", "convergence", "--mason", "1e-1", "--near-field", "no", "--durations", "0.04",
+                  "--sizes", "4", "--output-interval", "0.02", "--outdir", str(tmp_path), cwd=tmp_path)
+    assert stale.returncode == 2 and "Traceback" not in stale.stderr
+    assert "baseline.h5 holds a run of a different config" in stale.stderr
     for bad, message in ((["--mason", "1e-1,1e-2"], "exactly one --mason"), (["--mason", "1e-1", "--near-field",
                          "both"], "--near-field yes or no"), (["--mason", "1e-1", "--near-field", "no", "--seeds",
                                                                "1,x"], "--seeds must be")):
