@@ -248,6 +248,47 @@ def test_contact_fabric_of_a_chain_tilted_back_is_compressional():
         contact_fabric(positions, None, contact_gap=0.0)
 
 
+def _sheared_cell(lx: float, ly: float, strain: float) -> np.ndarray:
+    return np.array([[lx, 0.0, 0.0], [strain * ly, ly, 0.0], [0.0, 0.0, 16.0]])
+
+
+def test_contact_clusters_find_a_chain_spanning_the_sheared_cell_along_the_field():
+    """Six spheres 2.05 apart along the tilted lattice vector (gamma L_y, L_y) of a cell exactly six bonds
+    high close on their own image: one spanning cluster of six, not a network. Opening the cell by 0.5
+    breaks the winding, and a lone sphere far from the chain is no cluster."""
+    from ersim.rheology.microstructure import contact_clusters
+
+    strain, bond, n = 0.3, 2.05, 6
+    ly = n * bond / np.hypot(strain, 1.0)
+    step = np.array([strain, 1.0, 0.0]) * ly / n  # |step| = bond
+    chain = np.array([1.0, 0.5, 0.0]) + np.arange(n)[:, None] * step
+    lone = chain[:1] + [8.0, 0.0, 0.0]
+    positions = np.vstack([chain, lone])
+    closed = contact_clusters(positions, _sheared_cell(16.0, ly, strain), contact_gap=0.1)
+    assert closed == {"clusters": 1.0, "largest_cluster": 6.0, "spanning": 1.0, "network": 0.0}
+    opened = contact_clusters(positions, _sheared_cell(16.0, ly + 0.5, strain), contact_gap=0.1)
+    assert opened == {"clusters": 1.0, "largest_cluster": 6.0, "spanning": 0.0, "network": 0.0}
+    # the same chain with the gap threshold below its bonds: seven isolated spheres
+    assert contact_clusters(positions, _sheared_cell(16.0, ly, strain), contact_gap=0.04)["clusters"] == 0.0
+    # unbounded: nothing can wind
+    assert contact_clusters(positions, None, contact_gap=0.1)["spanning"] == 0.0
+
+
+def test_contact_clusters_of_a_packing_a_flow_aligned_row_and_a_self_touching_sphere():
+    from ersim.rheology.microstructure import contact_clusters
+
+    packed, lattice = _triangular_lattice(2.05, 4, 2)
+    assert contact_clusters(packed, lattice, contact_gap=0.1) == {
+        "clusters": 1.0, "largest_cluster": 16.0, "spanning": 1.0, "network": 1.0}
+    # two rows along the flow direction x, each closing on itself along (L_x, 0, 0) only: not spanning the field
+    rows = np.array([[2.05 * k + 0.2, y, 0.0] for y in (1.0, 6.0) for k in range(4)])
+    flat = contact_clusters(rows, np.diag([8.2, 12.0, 16.0]), contact_gap=0.1)
+    assert flat == {"clusters": 2.0, "largest_cluster": 4.0, "spanning": 0.0, "network": 0.0}
+    # one sphere in a cell one diameter (plus 0.05) high touches its own image: a spanning cluster of one
+    alone = contact_clusters(np.array([[1.0, 1.0, 0.0]]), np.diag([10.0, 2.05, 16.0]), contact_gap=0.1)
+    assert alone == {"clusters": 1.0, "largest_cluster": 1.0, "spanning": 1.0, "network": 0.0}
+
+
 def test_structure_averages_read_the_frames_after_the_transient(tmp_path):
     """Frames before the transient are skipped: a file whose early frames are a packing and later ones a
     dilute gas averages to the gas (no contacts) only."""
@@ -265,8 +306,10 @@ def test_structure_averages_read_the_frames_after_the_transient(tmp_path):
     early = structure_averages(path, transient=0.0)
     assert early["frames"] == 5 and early["coordination"] == pytest.approx(6.0 * 2 / 5)
     assert early["fabric_xx"] == pytest.approx(0.5)  # means over the frames that have contacts
+    assert early["network"] == pytest.approx(2 / 5) and early["largest_cluster"] == pytest.approx((2 * 16 + 3) / 5)
     late = structure_averages(path, transient=0.5)
     assert late["frames"] == 3 and late["coordination"] == 0.0 and np.isnan(late["fabric_xx"])
+    assert late["clusters"] == 0.0 and late["spanning"] == 0.0 and late["largest_cluster"] == 1.0
     import json
     import subprocess
     import sys

@@ -13,7 +13,21 @@ xi = r/a - 2 below ``contact_gap`` this module reports, per frame,
   lubrication stresslet; one in the extensional quadrant a negative one (paper Sec. IV D);
 * ``log10_gap``: the mean of log10 xi over those pairs (the gaps span many decades at small Ma).
 
-:func:`structure_averages` averages these over the frames of a results file after the transient.
+:func:`contact_clusters` groups the spheres into clusters linked by those pairs (chains, bands, networks)
+and finds which clusters percolate: a cluster that, followed bond by bond, reaches an image of one of its
+own spheres winds around the periodic cell along that lattice vector (paper Sec. IV C: percolating chains
+spanning the cell carry the hydrodynamic stress at small Ma). Per frame:
+
+* ``clusters``: the number of clusters with at least one near-contact bond (two or more spheres, or one
+  sphere touching its own image in a cell only one diameter across);
+* ``largest_cluster``: the number of spheres in the largest one;
+* ``spanning``: 1 when a cluster winds around the cell along the field direction (the second lattice
+  vector, (gamma L_y, L_y, 0)), the analogue of a chain bridging the electrodes; else 0;
+* ``network``: 1 when a cluster winds along two independent lattice vectors (a network spanning the
+  plane, paper Fig. 13(a)); else 0.
+
+:func:`structure_averages` averages all of these over the frames of a results file after the transient
+(so ``spanning`` and ``network`` become the fractions of the time with such a cluster).
 """
 
 from __future__ import annotations
@@ -27,18 +41,24 @@ from ersim.geometry import pairs_within
 #: Default surface gap below which a pair counts as near contact [a].
 CONTACT_GAP = 0.1
 
-STRUCTURE_NAMES = ("coordination", "fabric_xx", "fabric_yy", "fabric_xy", "compressional_fraction", "log10_gap")
+FABRIC_NAMES = ("coordination", "fabric_xx", "fabric_yy", "fabric_xy", "compressional_fraction", "log10_gap")
+CLUSTER_NAMES = ("clusters", "largest_cluster", "spanning", "network")
+STRUCTURE_NAMES = FABRIC_NAMES + CLUSTER_NAMES
+
+
+def _check_contact_gap(contact_gap) -> None:
+    if isinstance(contact_gap, bool) or not (isinstance(contact_gap, (int, float)) and 0.0 < contact_gap < math.inf):
+        raise ValueError(f"contact_gap must be a positive finite number, got {contact_gap!r}")
 
 
 def contact_fabric(positions: np.ndarray, lattice: np.ndarray | None, contact_gap: float = CONTACT_GAP) -> dict:
-    """The quantities of the module docstring for one frame (NaN but ``coordination`` = 0 with no pair)."""
-    if isinstance(contact_gap, bool) or not (isinstance(contact_gap, (int, float)) and 0.0 < contact_gap < math.inf):
-        raise ValueError(f"contact_gap must be a positive finite number, got {contact_gap!r}")
+    """The fabric quantities of the module docstring for one frame (NaN but ``coordination`` = 0 with no pair)."""
+    _check_contact_gap(contact_gap)
     positions = np.asarray(positions, dtype=np.float64)
     pairs = pairs_within(positions, lattice, 2.0 + contact_gap)
     out = {"coordination": 2.0 * pairs.distance.size / positions.shape[0]}
     if pairs.distance.size == 0:
-        out.update({name: math.nan for name in STRUCTURE_NAMES[1:]})
+        out.update({name: math.nan for name in FABRIC_NAMES[1:]})
         return out
     planar = pairs.r[:, :2] / np.linalg.norm(pairs.r[:, :2], axis=1)[:, None]
     nx, ny = planar[:, 0], planar[:, 1]
@@ -50,9 +70,58 @@ def contact_fabric(positions: np.ndarray, lattice: np.ndarray | None, contact_ga
     return out
 
 
+def contact_clusters(positions: np.ndarray, lattice: np.ndarray | None, contact_gap: float = CONTACT_GAP) -> dict:
+    """The cluster quantities of the module docstring for one frame.
+
+    A walk over the near-contact bonds gives every sphere of a cluster an unwrapped position
+    (its neighbour's plus the bond vector r); a bond that closes on an already placed sphere with a
+    mismatch w = u_i + r - u_j != 0 is a winding of the cluster around the cell, w an integer combination of
+    the lattice vectors. The rank of a cluster's windings is 0 (finite), 1 (a chain or band spanning the
+    cell in one direction) or 2 (a network).
+    """
+    _check_contact_gap(contact_gap)
+    positions = np.asarray(positions, dtype=np.float64)
+    n = positions.shape[0]
+    pairs = pairs_within(positions, lattice, 2.0 + contact_gap)
+    neighbours: list[list[tuple[int, np.ndarray]]] = [[] for _ in range(n)]
+    for i, j, r in zip(pairs.i, pairs.j, pairs.r):
+        neighbours[i].append((int(j), r))
+        neighbours[j].append((int(i), -r))
+    to_fractional = None if lattice is None else np.linalg.inv(lattice)
+    unwrapped = np.full((n, 3), np.nan)
+    components, spanning, network = [], False, False
+    for root in range(n):
+        if not np.isnan(unwrapped[root, 0]):
+            continue
+        unwrapped[root] = positions[root]
+        queue, members, windings, bonded = [root], 1, [], bool(neighbours[root])
+        while queue:
+            i = queue.pop()
+            for j, r in neighbours[i]:
+                target = unwrapped[i] + r
+                if np.isnan(unwrapped[j, 0]):
+                    unwrapped[j] = target
+                    members += 1
+                    queue.append(j)
+                elif to_fractional is not None:
+                    winding = np.rint((target - unwrapped[j]) @ to_fractional)
+                    if winding.any():
+                        windings.append(winding)
+        components.append((members, bonded))
+        if windings:
+            spanning |= any(w[1] != 0 for w in windings)
+            network |= np.linalg.matrix_rank(np.array(windings)) >= 2
+    return {
+        "clusters": float(sum(bonded for _, bonded in components)),
+        "largest_cluster": float(max(members for members, _ in components)),
+        "spanning": float(spanning),
+        "network": float(network),
+    }
+
+
 def structure_averages(path, transient: float | None = None, stride: int = 1,
                        contact_gap: float = CONTACT_GAP) -> dict:
-    """Frame averages of :func:`contact_fabric` over the stored frames at t >= transient.
+    """Frame averages of :func:`contact_fabric` and :func:`contact_clusters` over the frames at t >= transient.
 
     ``transient`` None: ``default_transient`` of the run's duration (as the rheology averages);
     ``stride`` takes every stride-th frame. Returns {"frames": F, "contact_gap": ..., name: mean} with the
@@ -64,7 +133,8 @@ def structure_averages(path, transient: float | None = None, stride: int = 1,
     if transient is None:
         transient = default_transient(read_config(path)["duration"])
     frames = read_trajectory(path, start=transient, stride=stride)
-    rows = [contact_fabric(p, box, contact_gap) for p, box in zip(frames["positions"], frames["box"])]
+    rows = [contact_fabric(p, box, contact_gap) | contact_clusters(p, box, contact_gap)
+            for p, box in zip(frames["positions"], frames["box"])]
     out: dict = {"frames": len(rows), "contact_gap": contact_gap}
     for name in STRUCTURE_NAMES:
         values = np.array([row[name] for row in rows], dtype=np.float64)
