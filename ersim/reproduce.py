@@ -330,8 +330,12 @@ def main(argv: list[str]) -> int:
 
 
 def _seeds(args) -> list[int]:
-    """``--seeds`` as a list of distinct positive seeds, or [``--seed``]; ValueError otherwise."""
-    seeds = _number_list(args.seeds, int, "--seeds") if args.seeds else [args.seed]
+    """``--seeds`` as a list of distinct seeds in the config's range [0, 2^63), or [``--seed``]; ValueError
+    otherwise."""
+    seeds = _number_list(args.seeds, int, "--seeds", minimum=0) if args.seeds else [args.seed]
+    if any(not 0 <= seed < 2**63 for seed in seeds):
+        option = "--seeds" if args.seeds else "--seed"
+        raise ValueError(f"{option} must lie in [0, 2^63), got {args.seeds or args.seed!r}")
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"--seeds must not repeat a seed, got {args.seeds!r}")
     return seeds
@@ -346,13 +350,16 @@ def _check_transient(transient: float | None, durations: list[float]) -> None:
                          f"got {transient:g}")
 
 
-def _number_list(text: str, kind, option: str) -> list:
+def _number_list(text: str, kind, option: str, minimum=None) -> list:
+    """Comma-separated values of ``kind``: positive, or >= ``minimum`` when given; ValueError otherwise."""
     try:
         values = [kind(v) for v in text.split(",")]
     except ValueError:
         raise ValueError(f"{option} must be comma-separated {kind.__name__} values, got {text!r}") from None
-    if not values or any(not (v > 0) for v in values):
+    if minimum is None and any(not (v > 0) for v in values):
         raise ValueError(f"{option} values must be positive, got {text!r}")
+    if minimum is not None and any(not (v >= minimum) for v in values):
+        raise ValueError(f"{option} values must be >= {minimum}, got {text!r}")
     return values
 
 

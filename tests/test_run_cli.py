@@ -168,6 +168,9 @@ def test_ensemble_averages_pool_seeds_with_a_student_t_interval(tmp_path):
     (["--transient", "-1"], "--transient must lie in [0, T)"),
     (["--seeds", "1,2,1"], "must not repeat a seed"),
     (["--seeds", "1,y"], "--seeds must be"),
+    (["--seeds", "0,-1"], "--seeds values must be >= 0"),
+    (["--seeds", f"1,{2**63}"], "--seeds must lie in [0, 2^63)"),
+    (["--seed", "-3"], "--seed must lie in [0, 2^63)"),
 ])
 def test_reproduce_rejects_bad_window_and_seeds_before_running(tmp_path, bad, message):
     out = ersim("reproduce", "table2", "--cases", "n25_square_ff_ma1e-1", *bad, "--outdir", str(tmp_path / "o"),
