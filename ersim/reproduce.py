@@ -351,15 +351,14 @@ def _check_transient(transient: float | None, durations: list[float]) -> None:
 
 
 def _number_list(text: str, kind, option: str, minimum=None) -> list:
-    """Comma-separated values of ``kind``: positive, or >= ``minimum`` when given; ValueError otherwise."""
+    """Comma-separated values of ``kind``, each positive (or >= ``minimum`` when given); ValueError otherwise."""
     try:
         values = [kind(v) for v in text.split(",")]
     except ValueError:
         raise ValueError(f"{option} must be comma-separated {kind.__name__} values, got {text!r}") from None
-    if minimum is None and any(not (v > 0) for v in values):
-        raise ValueError(f"{option} values must be positive, got {text!r}")
-    if minimum is not None and any(not (v >= minimum) for v in values):
-        raise ValueError(f"{option} values must be >= {minimum}, got {text!r}")
+    if any(not (v > 0 if minimum is None else v >= minimum) for v in values):
+        bound = "positive" if minimum is None else f">= {minimum}"
+        raise ValueError(f"{option} values must be {bound}, got {text!r}")
     return values
 
 
