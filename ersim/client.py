@@ -63,6 +63,15 @@ class Rheology(TypedDict):
     values: dict[str, Estimate]
 
 
+class Structure(TypedDict):
+    job_id: int
+    status: str
+    provisional: bool
+    window: dict[str, Any]
+    contact_gap: float
+    values: dict[str, float | None]
+
+
 class ErsimError(Exception):
     """An error answer of the server (problem+json): HTTP status and the server's detail."""
 
@@ -168,6 +177,18 @@ class ErsimClient:
         params = {} if transient is None else {"transient": transient}
         return self._json("GET", f"/jobs/{int(job_id)}/rheology", params=params)
 
+    def structure(self, job_id: int, *, transient: float | None = None, contact_gap: float | None = None,
+                  stride: int = 1) -> Structure:
+        """GET /jobs/{id}/structure: frame averages of the near-contact microstructure (coordination, fabric,
+        gaps, clusters; ``spanning`` and ``network`` as fractions of the frames) for gaps below
+        ``contact_gap`` [a] (server default 0.1)."""
+        params: dict[str, Any] = {"stride": stride}
+        if transient is not None:
+            params["transient"] = transient
+        if contact_gap is not None:
+            params["contact_gap"] = contact_gap
+        return self._json("GET", f"/jobs/{int(job_id)}/structure", params=params)
+
     def observables(self, job_id: int, names: Sequence[str] | None = None, *, start: float | None = None,
                     stop: float | None = None, stride: int = 1) -> dict[str, dict[str, list]]:
         """GET /jobs/{id}/observables: ``{name: {"step", "time", "value"}}`` for times in [start, stop)."""
@@ -229,4 +250,4 @@ class ErsimClient:
         return self._json("GET", "/healthz")
 
 
-__all__ = ["ErsimClient", "ErsimError", "Estimate", "Job", "JobProgress", "Rheology", "TERMINAL"]
+__all__ = ["ErsimClient", "ErsimError", "Estimate", "Job", "JobProgress", "Rheology", "Structure", "TERMINAL"]

@@ -92,6 +92,10 @@ def build_parser() -> argparse.ArgumentParser:
     rheology = sub.add_parser("rheology", help="print a job's rheology summary")
     rheology.add_argument("id", type=int)
     rheology.add_argument("--transient", type=float, help="simulated time to skip")
+    structure = sub.add_parser("structure", help="print a job's near-contact microstructure averages")
+    structure.add_argument("id", type=int)
+    structure.add_argument("--transient", type=float, help="simulated time to skip")
+    structure.add_argument("--contact-gap", type=float, help="near-contact surface gap [a] (server default 0.1)")
     listing = sub.add_parser("list", help="list jobs, newest first")
     listing.add_argument("--status", action="append", help="repeat for several")
     listing.add_argument("--limit", type=int, default=50)
@@ -139,6 +143,9 @@ def run(args: argparse.Namespace, client: ErsimClient) -> int:
         return 0
     if args.command == "rheology":
         _print(client.rheology(args.id, transient=args.transient))
+        return 0
+    if args.command == "structure":
+        _print(client.structure(args.id, transient=args.transient, contact_gap=args.contact_gap))
         return 0
     if args.command == "list":
         _print(client.list_jobs(args.status, limit=args.limit))

@@ -10,10 +10,10 @@ from server.settings import RESULTS_SUBDIR
 from server.store.models import Job
 
 
-def results_library():
-    """The ``ersim.io`` module (503 when it is not installed)."""
+def results_library(module: str = "ersim.io"):
+    """The ``ersim.io`` module, or another reader ``module`` of ersim (503 when it is not installed)."""
     try:
-        return importlib.import_module("ersim.io")
+        return importlib.import_module(module)
     except ImportError as exc:
         raise ApiError(503, f"results library not available: {exc}") from exc
 
@@ -27,13 +27,13 @@ def existing_file(job: Job, data_dir: Path) -> Path:
     return path
 
 
-def read(job: Job, data_dir: Path, function: str, **kwargs):
-    """Call ``ersim.io.<function>(path, **kwargs)`` on the job's file.
+def read(job: Job, data_dir: Path, function: str, module: str = "ersim.io", **kwargs):
+    """Call ``<module>.<function>(path, **kwargs)`` (default ``ersim.io``) on the job's file.
 
     A file still being created (or rebuilt by a resuming worker) is answered 503 with Retry-After;
     a request the reader rejects (ValueError, e.g. too few samples) is answered 409 with its message.
     """
-    library = results_library()
+    library = results_library(module)
     path = existing_file(job, data_dir)
     try:
         return getattr(library, function)(path, **kwargs)

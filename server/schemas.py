@@ -11,12 +11,15 @@ from pydantic import BaseModel, ConfigDict, Field
 from ersim.config import SimulationConfig
 from ersim.io import OBSERVABLE_NAMES as ALL_OBSERVABLE_NAMES
 from ersim.io import SUMMARY_NAMES
+from ersim.rheology.microstructure import STRUCTURE_NAMES
 from server.store.models import Job, JobStatus, Sweep
 
 #: Observables whose mean and 95% confidence half-width /rheology reports.
 RHEOLOGY_NAMES = SUMMARY_NAMES
 #: Every observable the results files hold.
 OBSERVABLE_NAMES = ALL_OBSERVABLE_NAMES
+#: Frame averages of the near-contact microstructure that /structure reports.
+STRUCTURE_VALUE_NAMES = STRUCTURE_NAMES
 
 
 class JobCreate(BaseModel):
@@ -82,6 +85,23 @@ class RheologyOut(BaseModel):
     provisional: bool = Field(description="true until the job has completed")
     window: Window
     values: dict[str, Estimate]
+
+
+class StructureWindow(BaseModel):
+    start: float = Field(description="frames at t >= start [1/gamma_dot] are averaged")
+    n_frames: int
+
+
+class StructureOut(BaseModel):
+    job_id: int
+    status: JobStatus
+    provisional: bool = Field(description="true until the job has completed")
+    window: StructureWindow
+    contact_gap: float = Field(description="surface gap [a] below which a pair counts as near contact")
+    values: dict[str, float | None] = Field(
+        description="frame averages: coordination, fabric_xx/yy/xy, compressional_fraction, log10_gap, clusters, "
+                    "largest_cluster, spanning and network (fractions of the frames); null where no frame has a "
+                    "near-contact pair")
 
 
 class Series(BaseModel):

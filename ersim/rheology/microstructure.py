@@ -124,18 +124,20 @@ def structure_averages(path, transient: float | None = None, stride: int = 1,
     """Frame averages of :func:`contact_fabric` and :func:`contact_clusters` over the frames at t >= transient.
 
     ``transient`` None: ``default_transient`` of the run's duration (as the rheology averages);
-    ``stride`` takes every stride-th frame. Returns {"frames": F, "contact_gap": ..., name: mean} with the
-    means over frames that have near-contact pairs (``coordination`` over all frames).
+    ``stride`` takes every stride-th frame. Returns {"frames": F, "transient": start used, "contact_gap": ...,
+    name: mean} with the fabric means over frames that have near-contact pairs (``coordination`` and the
+    cluster quantities over all frames).
     """
     from ersim.io import read_config, read_trajectory
     from ersim.rheology.averages import default_transient
 
+    _check_contact_gap(contact_gap)
     if transient is None:
         transient = default_transient(read_config(path)["duration"])
     frames = read_trajectory(path, start=transient, stride=stride)
     rows = [contact_fabric(p, box, contact_gap) | contact_clusters(p, box, contact_gap)
             for p, box in zip(frames["positions"], frames["box"])]
-    out: dict = {"frames": len(rows), "contact_gap": contact_gap}
+    out: dict = {"frames": len(rows), "transient": float(transient), "contact_gap": contact_gap}
     for name in STRUCTURE_NAMES:
         values = np.array([row[name] for row in rows], dtype=np.float64)
         finite = values[np.isfinite(values)]

@@ -17,6 +17,7 @@ from server.errors import PROBLEM_JSON, ApiError, unprocessable, validation_erro
 from server.schemas import (
     OBSERVABLE_NAMES,
     RHEOLOGY_NAMES,
+    STRUCTURE_VALUE_NAMES,
     Estimate,
     Frame,
     JobCreate,
@@ -26,6 +27,8 @@ from server.schemas import (
     Problem,
     RheologyOut,
     Series,
+    StructureOut,
+    StructureWindow,
     TrajectoryOut,
     Window,
     finite_or_none,
@@ -188,6 +191,30 @@ def get_rheology(
         window=Window(start=finite_or_none(window["start"]), stop=finite_or_none(window["stop"]),
                       n_samples=int(window["n_samples"])),
         values=values,
+    )
+
+
+@router.get("/{job_id}/structure", response_model=StructureOut, responses=problem_responses(404, 409, 422, 503),
+            summary="Near-contact microstructure averaged over the frames: coordination, fabric, clusters, "
+                    "percolation")
+def get_structure(
+    job_id: JobId,
+    store: StoreDep,
+    settings: SettingsDep,
+    transient: Annotated[float | None, Query(ge=0.0, le=1e12, description="simulated time skipped")] = None,
+    contact_gap: Annotated[float, Query(gt=0.0, le=1.0, description="near-contact surface gap [a]")] = 0.1,
+    stride: StrideQuery = 1,
+):
+    job = load_job(store, job_id)
+    structure = results.read(job, settings.data_dir, "structure_averages", module="ersim.rheology.microstructure",
+                             transient=transient, stride=stride, contact_gap=contact_gap)
+    return StructureOut(
+        job_id=job.id,
+        status=JobStatus(job.status),
+        provisional=job.status != JobStatus.completed.value,
+        window=StructureWindow(start=structure["transient"], n_frames=int(structure["frames"])),
+        contact_gap=contact_gap,
+        values={name: finite_or_none(structure[name]) for name in STRUCTURE_VALUE_NAMES},
     )
 
 

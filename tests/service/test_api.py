@@ -84,6 +84,17 @@ def test_submit_run_poll_and_read_every_result(http, tmp_path):
     np.testing.assert_allclose(np.array([f["box"] for f in frames]), want["box"], rtol=1e-15)
     assert trajectory["subsampled"] is False
 
+    structure = http.get(f"/jobs/{job['id']}/structure", params={"transient": 0.5, "contact_gap": 1.0}).json()
+    from ersim.rheology.microstructure import STRUCTURE_NAMES, structure_averages
+    want = structure_averages(reference, transient=0.5, contact_gap=1.0)
+    assert structure["provisional"] is False and structure["contact_gap"] == 1.0
+    assert structure["window"] == {"start": 0.5, "n_frames": want["frames"]} and want["frames"] == 16
+    assert list(structure["values"]) == list(STRUCTURE_NAMES)
+    for name in STRUCTURE_NAMES:
+        expected = want[name]
+        assert structure["values"][name] == (None if np.isnan(expected) else pytest.approx(expected, rel=1e-12))
+    assert structure["values"]["largest_cluster"] >= 1.0  # every frame has a largest cluster
+
     limited = http.get(f"/jobs/{job['id']}/trajectory", params={"max_frames": 5}).json()
     assert limited["subsampled"] and [f["time"] for f in limited["frames"]] == pytest.approx([0, 0.5, 1, 1.5, 2])
 
@@ -210,6 +221,9 @@ BAD_REQUESTS = [
     ("get", "/jobs/1/observables", {"params": {"start": 2, "stop": 1}}, 422, "before start"),
     ("get", "/jobs/987654", {}, 404, "job 987654 does not exist"),
     ("get", "/jobs/987654/rheology", {}, 404, "does not exist"),
+    ("get", "/jobs/987654/structure", {}, 404, "does not exist"),
+    ("get", "/jobs/1/structure", {"params": {"contact_gap": 0}}, 422, "query.contact_gap"),
+    ("get", "/jobs/1/structure", {"params": {"contact_gap": 2}}, 422, "query.contact_gap"),
     ("post", "/jobs/987654/cancel", {}, 404, "does not exist"),
     ("get", "/jobs/not-a-number", {}, 422, "path.job_id"),
     ("get", "/jobs/99999999999999999999999", {}, 422, "path.job_id"),

@@ -32,6 +32,9 @@ def test_client_submit_wait_and_read(client, tmp_path):
     assert [s["progress"]["fraction"] for s in seen] == sorted(s["progress"]["fraction"] for s in seen)
     rheology = client.rheology(done["id"], transient=0.5)
     assert rheology["window"]["start"] == 0.5 and rheology["values"]["eta_T"]["mean"] > 1.0
+    structure = client.structure(done["id"], transient=1.0, contact_gap=0.5)
+    assert structure["window"]["start"] == 1.0 and structure["contact_gap"] == 0.5
+    assert 0.0 <= structure["values"]["spanning"] <= 1.0
     series = client.observables(done["id"], ["energy"], start=1.0)
     assert list(series) == ["energy"] and series["energy"]["time"][0] == pytest.approx(1.0)
     assert len(client.trajectory(done["id"], stride=10)["frames"]) == 3
@@ -68,6 +71,9 @@ def test_cli_submit_wait_fetch_rheology_sweep(api_server, tmp_path, capsys):
     capsys.readouterr()
     assert main(url + ["rheology", str(job["id"])]) == 0
     assert set(json.loads(capsys.readouterr().out)["values"]) >= {"eta_T", "chi_T", "energy"}
+    assert main(url + ["structure", str(job["id"]), "--contact-gap", "0.3"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["contact_gap"] == 0.3 and {"coordination", "spanning", "network"} <= set(printed["values"])
     assert main(url + ["sweep", "--mason", "1e-1,1e-2", "--base", str(config), "--near-field", "off", "--wait"]) == 0
     curve = json.loads(capsys.readouterr().out)
     assert [p["mason"] for p in curve] == [0.01, 0.1] and all(p["eta_T"]["mean"] > 1.0 for p in curve)

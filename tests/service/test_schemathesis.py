@@ -49,7 +49,7 @@ def test_api_conforms_to_its_openapi_spec(fuzzed_server):
     schema = schemathesis.openapi.from_url(f"{fuzzed_server.url}/openapi.json")
     operations = [result.ok() for result in schema.get_all_operations()]
     core = [op for op in operations if set(op.tags or []) <= {"jobs", "sweeps", "health"}]
-    assert len(core) == 12  # incl. GET /workers
+    assert len(core) == 13  # incl. GET /workers and GET /jobs/{id}/structure
     checks = [not_a_server_error, status_code_conformance, content_type_conformance, response_schema_conformance]
     for operation in operations:
         examples = 30 if operation in core else 10  # fewer for slow extras (e.g. rendered plots)
