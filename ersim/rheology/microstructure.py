@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from ersim.geometry import pairs_within
+from ersim.geometry import PairList, pairs_within
 
 #: Default surface gap below which a pair counts as near contact [a].
 CONTACT_GAP = 0.1
@@ -55,8 +55,12 @@ def contact_fabric(positions: np.ndarray, lattice: np.ndarray | None, contact_ga
     """The fabric quantities of the module docstring for one frame (NaN but ``coordination`` = 0 with no pair)."""
     _check_contact_gap(contact_gap)
     positions = np.asarray(positions, dtype=np.float64)
-    pairs = pairs_within(positions, lattice, 2.0 + contact_gap)
-    out = {"coordination": 2.0 * pairs.distance.size / positions.shape[0]}
+    return _fabric(pairs_within(positions, lattice, 2.0 + contact_gap), positions.shape[0])
+
+
+def _fabric(pairs: PairList, n: int) -> dict:
+    """:func:`contact_fabric` of the near-contact ``pairs`` among ``n`` spheres."""
+    out = {"coordination": 2.0 * pairs.distance.size / n}
     if pairs.distance.size == 0:
         out.update({name: math.nan for name in FABRIC_NAMES[1:]})
         return out
@@ -81,8 +85,12 @@ def contact_clusters(positions: np.ndarray, lattice: np.ndarray | None, contact_
     """
     _check_contact_gap(contact_gap)
     positions = np.asarray(positions, dtype=np.float64)
+    return _clusters(pairs_within(positions, lattice, 2.0 + contact_gap), positions, lattice)
+
+
+def _clusters(pairs: PairList, positions: np.ndarray, lattice: np.ndarray | None) -> dict:
+    """:func:`contact_clusters` of the near-contact ``pairs`` of ``positions``."""
     n = positions.shape[0]
-    pairs = pairs_within(positions, lattice, 2.0 + contact_gap)
     neighbours: list[list[tuple[int, np.ndarray]]] = [[] for _ in range(n)]
     for i, j, r in zip(pairs.i, pairs.j, pairs.r):
         neighbours[i].append((int(j), r))
@@ -135,8 +143,10 @@ def structure_averages(path, transient: float | None = None, stride: int = 1,
     if transient is None:
         transient = default_transient(read_config(path)["duration"])
     frames = read_trajectory(path, start=transient, stride=stride)
-    rows = [contact_fabric(p, box, contact_gap) | contact_clusters(p, box, contact_gap)
-            for p, box in zip(frames["positions"], frames["box"])]
+    rows = []
+    for positions, box in zip(frames["positions"], frames["box"]):  # one pair search per frame for both
+        pairs = pairs_within(positions, box, 2.0 + contact_gap)
+        rows.append(_fabric(pairs, positions.shape[0]) | _clusters(pairs, positions, box))
     out: dict = {"frames": len(rows), "transient": float(transient), "contact_gap": contact_gap}
     for name in STRUCTURE_NAMES:
         values = np.array([row[name] for row in rows], dtype=np.float64)
