@@ -110,8 +110,10 @@ def test_submit_watch_and_inspect_a_job(page, live, artifacts):
 
 def test_a_running_job_shows_live_plots(page, live, artifacts):
     with httpx.Client(base_url=live.url, timeout=10) as http:
+        # 150 output intervals of 0.4 (about 6000 steps of dt_max): the job runs long enough (tens of seconds) for
+        # the page to show it running even on a loaded machine; 3.0 at 0.02 finished in ~4 s and could be missed
         job = http.post("/jobs", json={**{k: float(v) for k, v in TINY.items()}, "n_particles": 4, "seed": 4,
-                                       "duration": 3.0}).json()
+                                       "duration": 60.0, "output_interval": 0.4}).json()
     page.goto(f"{live.url}/#/jobs/{job['id']}")
     page.wait_for_function("""() => document.querySelector('#plot-viscosity').naturalWidth > 0
         && document.querySelector('h1 .badge').dataset.status === 'running'""", timeout=120_000)
