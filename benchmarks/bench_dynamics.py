@@ -61,8 +61,10 @@ def main(argv=None) -> int:
     base = rows[0]
     print(f"{'N':>5} {'velocity ms':>12} {'step ms':>9} {'step / N=25':>12} {'warm-up s':>10}")
     for r in rows:
-        print(f"{r['n']:>5} {r['velocity_ms']:>12.2f} {r['step_ms']:>9.2f} {r['step_ms'] / base['step_ms']:>12.2f} "
-              f"{r['warmup_s']:>10.2f}")
+        print(
+            f"{r['n']:>5} {r['velocity_ms']:>12.2f} {r['step_ms']:>9.2f} {r['step_ms'] / base['step_ms']:>12.2f} "
+            f"{r['warmup_s']:>10.2f}"
+        )
     sizes = np.array([r["n"] for r in rows], dtype=float)
     slope = np.polyfit(np.log(sizes), np.log([r["step_ms"] for r in rows]), 1)[0]
     print(f"scaling of the step time with N: exponent {slope:.2f}")

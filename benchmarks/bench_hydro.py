@@ -33,8 +33,10 @@ def run(sizes=(25, 49, 100, 400), repeats: int = 20, seed: int = 1) -> list[dict
     lattice = monolayer_lattice(4, 0.4)
     solve(random_monolayer(4, lattice, seed=seed), lattice, shear_rate=1.0)
     print(f"first call (numba compilation or cache load, two-sphere table): {time.perf_counter() - start:.2f} s")
-    header = (f"{'N':>5} {'best ms':>8} {'median':>8} | {'build':>8} {'lubric':>8} {'solve':>8} (median ms) "
-              f"{'xi':>6} {'pairs':>6} {'unknowns':>8}")
+    header = (
+        f"{'N':>5} {'best ms':>8} {'median':>8} | {'build':>8} {'lubric':>8} {'solve':>8} (median ms) "
+        f"{'xi':>6} {'pairs':>6} {'unknowns':>8}"
+    )
     print(header)
     rows = []
     rng = np.random.default_rng(seed)
@@ -64,9 +66,11 @@ def run(sizes=(25, 49, 100, 400), repeats: int = 20, seed: int = 1) -> list[dict
             "unknowns": 6 * n,
         }
         rows.append(row)
-        print(f"{n:>5} {row['best_ms']:>8.2f} {row['total_ms']:>8.2f} | {row['build_ms']:>8.2f} "
-              f"{row['lubrication_ms']:>8.2f} {row['solve_ms']:>8.2f} {'':11} {row['xi']:>6.3f} {row['pairs']:>6} "
-              f"{row['unknowns']:>8}")
+        print(
+            f"{n:>5} {row['best_ms']:>8.2f} {row['total_ms']:>8.2f} | {row['build_ms']:>8.2f} "
+            f"{row['lubrication_ms']:>8.2f} {row['solve_ms']:>8.2f} {'':11} {row['xi']:>6.3f} {row['pairs']:>6} "
+            f"{row['unknowns']:>8}"
+        )
     return rows
 
 

@@ -71,8 +71,9 @@ def _worker_process(url: str, results_dir: str, runner_name: str, start_line, ou
         return done
 
     store.claim, store.complete = timed_claim, timed_complete
-    worker = Worker(store, Path(results_dir), runner=runner, lease_seconds=60.0, heartbeat_seconds=10.0,
-                    poll_seconds=0.05)
+    worker = Worker(
+        store, Path(results_dir), runner=runner, lease_seconds=60.0, heartbeat_seconds=10.0, poll_seconds=0.05
+    )
     start_line.wait()
     worker.run_forever(burst=True)
     empty = []
@@ -102,8 +103,13 @@ def _database(backend: str, postgres_url: str, tmp: Path):
     return url, drop
 
 
-def run(backend: str, jobs: int = 400, workers: int = 8, runner: str = "toy",
-        postgres_url: str = "postgresql://postgres@127.0.0.1:5432/postgres") -> dict:
+def run(
+    backend: str,
+    jobs: int = 400,
+    workers: int = 8,
+    runner: str = "toy",
+    postgres_url: str = "postgresql://postgres@127.0.0.1:5432/postgres",
+) -> dict:
     """Drain ``jobs`` tiny jobs with ``workers`` processes on ``backend``; returns the measured figures."""
     from ersim.config import SimulationConfig
     from server.store import JobStore, make_engine
@@ -119,8 +125,10 @@ def run(backend: str, jobs: int = 400, workers: int = 8, runner: str = "toy",
                 store.submit(SimulationConfig(**TINY, seed=seed))
             ctx = multiprocessing.get_context("spawn")
             start_line, out_queue = ctx.Barrier(workers + 1), ctx.Queue()
-            procs = [ctx.Process(target=_worker_process, args=(url, str(tmp / "results"), runner, start_line,
-                                                               out_queue)) for _ in range(workers)]
+            procs = [
+                ctx.Process(target=_worker_process, args=(url, str(tmp / "results"), runner, start_line, out_queue))
+                for _ in range(workers)
+            ]
             for proc in procs:
                 proc.start()
             start_line.wait(120)
@@ -133,8 +141,9 @@ def run(backend: str, jobs: int = 400, workers: int = 8, runner: str = "toy",
 
                 from server.store.models import Job
 
-                completed = conn.execute(select(func.count()).select_from(Job).where(
-                    Job.status == "completed", Job.attempts == 1)).scalar_one()
+                completed = conn.execute(
+                    select(func.count()).select_from(Job).where(Job.status == "completed", Job.attempts == 1)
+                ).scalar_one()
             store.engine.dispose()
         finally:
             cleanup()
@@ -143,7 +152,11 @@ def run(backend: str, jobs: int = 400, workers: int = 8, runner: str = "toy",
     latencies = sorted(latency for _, latency in claims)
     empty = sorted(t for out in outs for t in out["empty"])
     return {
-        "backend": backend, "workers": workers, "jobs": jobs, "runner": runner, "completed_once": completed,
+        "backend": backend,
+        "workers": workers,
+        "jobs": jobs,
+        "runner": runner,
+        "completed_once": completed,
         "claimed_per_min": 60.0 * len(claims) / (max(t for t, _ in claims) - released),
         "completed_per_min": 60.0 * len(completions) / (max(completions) - released),
         "claim_p50_ms": 1e3 * statistics.median(latencies),
@@ -160,17 +173,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=8)
     parser.add_argument("--runner", choices=("toy", "noop"), default="toy")
     parser.add_argument("--backends", nargs="+", choices=("sqlite", "postgresql"), default=["sqlite", "postgresql"])
-    parser.add_argument("--postgres-url", default="postgresql://postgres@127.0.0.1:5432/postgres",
-                        help="libpq URL of a role that may create databases")
+    parser.add_argument(
+        "--postgres-url",
+        default="postgresql://postgres@127.0.0.1:5432/postgres",
+        help="libpq URL of a role that may create databases",
+    )
     args = parser.parse_args(argv)
-    print(f"{'backend':<11} {'runner':<6} {'W':>2} {'jobs':>5} {'claimed/min':>12} {'completed/min':>14} "
-          f"{'claim p50 ms':>13} {'p95 ms':>7} {'max ms':>7} {'empty ms':>9}  jobs per worker")
+    print(
+        f"{'backend':<11} {'runner':<6} {'W':>2} {'jobs':>5} {'claimed/min':>12} {'completed/min':>14} "
+        f"{'claim p50 ms':>13} {'p95 ms':>7} {'max ms':>7} {'empty ms':>9}  jobs per worker"
+    )
     for backend in args.backends:
         r = run(backend, args.jobs, args.workers, args.runner, args.postgres_url)
         assert r["completed_once"] == args.jobs, r
-        print(f"{r['backend']:<11} {r['runner']:<6} {r['workers']:>2} {r['jobs']:>5} {r['claimed_per_min']:>12.0f} "
-              f"{r['completed_per_min']:>14.0f} {r['claim_p50_ms']:>13.2f} {r['claim_p95_ms']:>7.2f} "
-              f"{r['claim_max_ms']:>7.1f} {r['empty_claim_p50_ms']:>9.2f}  {r['per_worker']}")
+        print(
+            f"{r['backend']:<11} {r['runner']:<6} {r['workers']:>2} {r['jobs']:>5} {r['claimed_per_min']:>12.0f} "
+            f"{r['completed_per_min']:>14.0f} {r['claim_p50_ms']:>13.2f} {r['claim_p95_ms']:>7.2f} "
+            f"{r['claim_max_ms']:>7.1f} {r['empty_claim_p50_ms']:>9.2f}  {r['per_worker']}"
+        )
     return 0
 
 

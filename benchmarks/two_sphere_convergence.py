@@ -22,8 +22,8 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from ersim.electro import _two_sphere_series as series  # noqa: E402
-from ersim.electro import two_sphere as ts  # noqa: E402
+from ersim.electro import _two_sphere_series as series
+from ersim.electro import two_sphere as ts
 
 EPS_RATIOS = (2.0, 4.0, 10.0, 40.0)
 SEPARATIONS = (2.0, 2.01, 2.2)
@@ -42,10 +42,14 @@ def truncation_table() -> None:
 
 
 def rule_table() -> None:
-    print("2. truncation rule (L grows x1.5 until |dp| <= %.0e and |d(dp/ds)| <= %.0e max(1,|dp/ds|));"
-          % (series.P_TOL, series.DP_TOL))
+    print(
+        f"2. truncation rule (L grows x1.5 until |dp| <= {series.P_TOL:.0e} and "
+        f"|d(dp/ds)| <= {series.DP_TOL:.0e} max(1,|dp/ds|));"
+    )
     print("   error = difference from a solve with 2 L multipoles")
-    print(f"{'eps':>5} {'s':>5} {'m':>2} {'L':>5} {'p':>16} {'dp/ds':>16} {'|err p|':>9} {'rel err dp':>10} {'time s':>7}")
+    print(
+        f"{'eps':>5} {'s':>5} {'m':>2} {'L':>5} {'p':>16} {'dp/ds':>16} {'|err p|':>9} {'rel err dp':>10} {'time s':>7}"
+    )
     with ts._blas_single_thread():
         for eps_ratio in EPS_RATIOS:
             for s in SEPARATIONS:
@@ -54,8 +58,10 @@ def rule_table() -> None:
                     p, dp, n_terms = series.converged_dipole(s, eps_ratio, m)
                     elapsed = time.perf_counter() - start
                     p_ref, dp_ref = series.dipole_series(s, eps_ratio, m, 2 * n_terms)
-                    print(f"{eps_ratio:5g} {s:5g} {m:2d} {n_terms:5d} {p:16.12f} {dp:16.10f} "
-                          f"{abs(p - p_ref):9.1e} {abs(dp - dp_ref) / max(1.0, abs(dp_ref)):10.1e} {elapsed:7.3f}")
+                    print(
+                        f"{eps_ratio:5g} {s:5g} {m:2d} {n_terms:5d} {p:16.12f} {dp:16.10f} "
+                        f"{abs(p - p_ref):9.1e} {abs(dp - dp_ref) / max(1.0, abs(dp_ref)):10.1e} {elapsed:7.3f}"
+                    )
     print()
 
 

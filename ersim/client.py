@@ -1,11 +1,11 @@
 """Python client of the ersim job server (HTTP through httpx; independent of the server's code).
 
-    from ersim.client import ErsimClient
-    with ErsimClient("http://127.0.0.1:8000") as client:
-        job = client.submit({"n_particles": 25, "mason": 1e-2, "duration": 50})
-        job = client.wait(job["id"], on_progress=print)
-        print(client.rheology(job["id"])["values"]["eta_T"])
-        client.download(job["id"], "run.h5")
+from ersim.client import ErsimClient
+with ErsimClient("http://127.0.0.1:8000") as client:
+    job = client.submit({"n_particles": 25, "mason": 1e-2, "duration": 50})
+    job = client.wait(job["id"], on_progress=print)
+    print(client.rheology(job["id"])["values"]["eta_T"])
+    client.download(job["id"], "run.h5")
 """
 
 from __future__ import annotations
@@ -90,16 +90,21 @@ def _config_dict(config: Mapping[str, Any] | Any) -> dict[str, Any]:
 class ErsimClient:
     """Typed wrapper of the REST API; every method raises ErsimError on a 4xx/5xx answer."""
 
-    def __init__(self, base_url: str = "http://127.0.0.1:8000", *, api_key: str | None = None,
-                 timeout: float = 30.0, transport: httpx.BaseTransport | None = None):
+    def __init__(
+        self,
+        base_url: str = "http://127.0.0.1:8000",
+        *,
+        api_key: str | None = None,
+        timeout: float = 30.0,
+        transport: httpx.BaseTransport | None = None,
+    ):
         headers = {"X-API-Key": api_key} if api_key else {}
-        self._http = httpx.Client(base_url=base_url.rstrip("/"), headers=headers, timeout=timeout,
-                                  transport=transport)
+        self._http = httpx.Client(base_url=base_url.rstrip("/"), headers=headers, timeout=timeout, transport=transport)
 
     def close(self) -> None:
         self._http.close()
 
-    def __enter__(self) -> "ErsimClient":
+    def __enter__(self) -> ErsimClient:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -120,8 +125,14 @@ class ErsimClient:
         return self._request(method, path, **kwargs).json()
 
     # -- jobs ------------------------------------------------------------------------------------
-    def submit(self, config: Mapping[str, Any] | Any, *, priority: int = 0, name: str | None = None,
-               idempotency_key: str | None = None) -> Job:
+    def submit(
+        self,
+        config: Mapping[str, Any] | Any,
+        *,
+        priority: int = 0,
+        name: str | None = None,
+        idempotency_key: str | None = None,
+    ) -> Job:
         """POST /jobs: queue one simulation; the same ``idempotency_key`` returns the existing job."""
         body: dict[str, Any] = {"config": _config_dict(config), "priority": priority}
         if name is not None:
@@ -133,8 +144,9 @@ class ErsimClient:
         """GET /jobs/{id}: status, progress, attempts, timings, error."""
         return self._json("GET", f"/jobs/{int(job_id)}")
 
-    def list_jobs(self, status: Sequence[str] | str | None = None, *, limit: int = 50,
-                  cursor: str | None = None) -> dict[str, Any]:
+    def list_jobs(
+        self, status: Sequence[str] | str | None = None, *, limit: int = 50, cursor: str | None = None
+    ) -> dict[str, Any]:
         """GET /jobs: one page ``{"items": [...], "next_cursor": ...}``, newest first."""
         params: list[tuple[str, Any]] = [("limit", limit)]
         statuses = [status] if isinstance(status, str) else list(status or [])
@@ -157,8 +169,14 @@ class ErsimClient:
         """POST /jobs/{id}/cancel: a queued job stops now, a running one at its next checkpoint."""
         return self._json("POST", f"/jobs/{int(job_id)}/cancel")
 
-    def wait(self, job_id: int, *, poll_interval: float = 1.0, timeout: float | None = None,
-             on_progress: Callable[[Job], None] | None = None) -> Job:
+    def wait(
+        self,
+        job_id: int,
+        *,
+        poll_interval: float = 1.0,
+        timeout: float | None = None,
+        on_progress: Callable[[Job], None] | None = None,
+    ) -> Job:
         """Poll until the job is completed, failed or cancelled; returns it (TimeoutError after ``timeout`` s)."""
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
@@ -177,8 +195,9 @@ class ErsimClient:
         params = {} if transient is None else {"transient": transient}
         return self._json("GET", f"/jobs/{int(job_id)}/rheology", params=params)
 
-    def structure(self, job_id: int, *, transient: float | None = None, contact_gap: float | None = None,
-                  stride: int = 1) -> Structure:
+    def structure(
+        self, job_id: int, *, transient: float | None = None, contact_gap: float | None = None, stride: int = 1
+    ) -> Structure:
         """GET /jobs/{id}/structure: frame averages of the near-contact microstructure (coordination, fabric,
         gaps, clusters; ``spanning`` and ``network`` as fractions of the frames) for gaps below
         ``contact_gap`` [a] (server default 0.1)."""
@@ -189,8 +208,15 @@ class ErsimClient:
             params["contact_gap"] = contact_gap
         return self._json("GET", f"/jobs/{int(job_id)}/structure", params=params)
 
-    def observables(self, job_id: int, names: Sequence[str] | None = None, *, start: float | None = None,
-                    stop: float | None = None, stride: int = 1) -> dict[str, dict[str, list]]:
+    def observables(
+        self,
+        job_id: int,
+        names: Sequence[str] | None = None,
+        *,
+        start: float | None = None,
+        stop: float | None = None,
+        stride: int = 1,
+    ) -> dict[str, dict[str, list]]:
         """GET /jobs/{id}/observables: ``{name: {"step", "time", "value"}}`` for times in [start, stop)."""
         params: dict[str, Any] = {"stride": stride}
         if names:
@@ -201,8 +227,15 @@ class ErsimClient:
             params["stop"] = stop
         return self._json("GET", f"/jobs/{int(job_id)}/observables", params=params)["series"]
 
-    def trajectory(self, job_id: int, *, start: float | None = None, stop: float | None = None,
-                   stride: int = 1, max_frames: int = 100) -> dict[str, Any]:
+    def trajectory(
+        self,
+        job_id: int,
+        *,
+        start: float | None = None,
+        stop: float | None = None,
+        stride: int = 1,
+        max_frames: int = 100,
+    ) -> dict[str, Any]:
         """GET /jobs/{id}/trajectory: ``{"frames": [{"step", "time", "box", "positions"}], "subsampled"}``."""
         params: dict[str, Any] = {"stride": stride, "max_frames": max_frames}
         if start is not None:
@@ -230,9 +263,15 @@ class ErsimClient:
         return path
 
     # -- sweeps and health -----------------------------------------------------------------------
-    def create_sweep(self, base: Mapping[str, Any] | Any, mason: Sequence[float | str], *,
-                     near_field: bool | Literal["both"] | None = None, priority: int = 0,
-                     name: str | None = None) -> dict[str, Any]:
+    def create_sweep(
+        self,
+        base: Mapping[str, Any] | Any,
+        mason: Sequence[float | str],
+        *,
+        near_field: bool | Literal["both"] | None = None,
+        priority: int = 0,
+        name: str | None = None,
+    ) -> dict[str, Any]:
         """POST /sweeps: one job per Mason number (two with ``near_field="both"``)."""
         body: dict[str, Any] = {"base": _config_dict(base), "mason": list(mason), "priority": priority}
         if near_field is not None:
@@ -250,4 +289,4 @@ class ErsimClient:
         return self._json("GET", "/healthz")
 
 
-__all__ = ["ErsimClient", "ErsimError", "Estimate", "Job", "JobProgress", "Rheology", "Structure", "TERMINAL"]
+__all__ = ["TERMINAL", "ErsimClient", "ErsimError", "Estimate", "Job", "JobProgress", "Rheology", "Structure"]

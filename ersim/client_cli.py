@@ -60,8 +60,11 @@ def _progress_printer():
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ersim-client", description=__doc__.split("\n")[0])
-    parser.add_argument("--url", default=os.environ.get("ERSIM_URL", "http://127.0.0.1:8000"),
-                        help="server address (default $ERSIM_URL or http://127.0.0.1:8000)")
+    parser.add_argument(
+        "--url",
+        default=os.environ.get("ERSIM_URL", "http://127.0.0.1:8000"),
+        help="server address (default $ERSIM_URL or http://127.0.0.1:8000)",
+    )
     parser.add_argument("--api-key", default=os.environ.get("ERSIM_API_KEY"), help="default $ERSIM_API_KEY")
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -110,8 +113,9 @@ def _wait_all(client: ErsimClient, job_ids: list[int], interval: float, timeout:
 
 def run(args: argparse.Namespace, client: ErsimClient) -> int:
     if args.command == "submit":
-        job = client.submit(_load_config(args.config), priority=args.priority, name=args.name,
-                            idempotency_key=args.idempotency_key)
+        job = client.submit(
+            _load_config(args.config), priority=args.priority, name=args.name, idempotency_key=args.idempotency_key
+        )
         if args.wait:
             job = _wait_all(client, [job["id"]], 2.0, None)[0]
         _print(job)

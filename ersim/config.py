@@ -46,10 +46,12 @@ class SimulationConfig(BaseModel):
         "random", description="random non-overlapping start, or chains formed by a field-only run"
     )
     contact_gap: float = Field(
-        1e-6, ge=1e-9, le=5e-2,
+        1e-6,
+        ge=1e-9,
+        le=5e-2,
         description="contact floor [a]: the smallest surface gap kept by the hard-sphere projection, a surface-"
-                    "roughness scale (lubrication alone lets an attracted pair close to round-off); at Ma <= 1e-4 "
-                    "the rheology depends on it (README, Validation)",
+        "roughness scale (lubrication alone lets an attracted pair close to round-off); at Ma <= 1e-4 "
+        "the rheology depends on it (README, Validation)",
     )
     initial_positions: list[tuple[float, float, float]] | None = Field(
         None, description="explicit starting centres (N x 3) [a]; overrides `initial`"
@@ -74,7 +76,7 @@ class SimulationConfig(BaseModel):
         if not (isinstance(value, (int, float)) and math.isfinite(value)):
             raise ValueError('mason must be a finite positive number or "inf"')
         if value <= 0.0:
-            raise ValueError(f"mason must be > 0 (got {value}); use \"inf\" for no field")
+            raise ValueError(f'mason must be > 0 (got {value}); use "inf" for no field')
         return float(value)
 
     @field_validator("area_fraction")
@@ -94,20 +96,20 @@ class SimulationConfig(BaseModel):
         return value
 
     @model_validator(mode="after")
-    def _consistent(self) -> "SimulationConfig":
+    def _consistent(self) -> SimulationConfig:
         if self.output_interval > self.duration:
-            raise ValueError(
-                f"output_interval ({self.output_interval}) must not exceed duration ({self.duration})"
-            )
-        if self.near_field and self.has_field and not (
-            NEAR_FIELD_EPS_RANGE[0] <= self.eps_ratio <= NEAR_FIELD_EPS_RANGE[1]
+            raise ValueError(f"output_interval ({self.output_interval}) must not exceed duration ({self.duration})")
+        if (
+            self.near_field
+            and self.has_field
+            and not (NEAR_FIELD_EPS_RANGE[0] <= self.eps_ratio <= NEAR_FIELD_EPS_RANGE[1])
         ):
             raise ValueError(
                 f"near_field electrostatics is tabulated for eps_ratio in [1/40, 40], got {self.eps_ratio}; "
                 "use near_field = false outside that range"
             )
         if self.mason != "inf" and self.eps_ratio == 1.0:
-            raise ValueError("eps_ratio = 1 means the spheres are not polarised: use mason = \"inf\" for no field")
+            raise ValueError('eps_ratio = 1 means the spheres are not polarised: use mason = "inf" for no field')
         if self.initial_positions is not None:
             if len(self.initial_positions) != self.n_particles:
                 raise ValueError(

@@ -65,8 +65,13 @@ def study_variants(
     and one explicit-Euler variant per ``fixed_steps`` value."""
     settings = IntegratorSettings(tolerance=tolerances[0])
     config = SimulationConfig.model_validate(
-        {**base.model_dump(), "seed": seeds[0], "duration": durations[0], "n_particles": sizes[0],
-         "contact_gap": contact_gaps[0]}
+        {
+            **base.model_dump(),
+            "seed": seeds[0],
+            "duration": durations[0],
+            "n_particles": sizes[0],
+            "contact_gap": contact_gaps[0],
+        }
     )
     variants = [Variant("baseline", "baseline", config, settings)]
 
@@ -82,8 +87,7 @@ def study_variants(
         for dt in fixed_steps
     ]
     variants += [
-        Variant(f"gap{_number_label(g)}", "contact_gap", config_with(contact_gap=g), settings)
-        for g in contact_gaps[1:]
+        Variant(f"gap{_number_label(g)}", "contact_gap", config_with(contact_gap=g), settings) for g in contact_gaps[1:]
     ]
     variants += [Variant(f"T{_number_label(d)}", "duration", config_with(duration=d), settings) for d in durations[1:]]
     variants += [Variant(f"N{n}", "n", config_with(n_particles=n), settings) for n in sizes[1:]]
@@ -109,7 +113,10 @@ def run_study(variants: list[Variant], outdir: Path, processes: int) -> dict[str
     with ProcessPoolExecutor(max_workers=processes) as pool:
         jobs = {
             pool.submit(
-                _run_variant, v.config.model_dump_json(), v.settings.tolerance, v.settings.fixed_step,
+                _run_variant,
+                v.config.model_dump_json(),
+                v.settings.tolerance,
+                v.settings.fixed_step,
                 str(outdir / v.filename),
             ): v
             for v in variants
@@ -121,8 +128,9 @@ def run_study(variants: list[Variant], outdir: Path, processes: int) -> dict[str
     return walls
 
 
-def study_rows(variants: list[Variant], outdir: Path, walls: dict[str, float],
-               transient: float | None = None) -> list[dict]:
+def study_rows(
+    variants: list[Variant], outdir: Path, walls: dict[str, float], transient: float | None = None
+) -> list[dict]:
     """One row per variant: the averages (mean, ci95) over t >= transient (None: min(1, 0.1 T)) of
     STUDY_NAMES, tau, steps and wall time."""
     from ersim.io import read_progress, rheology_summary
@@ -165,7 +173,8 @@ def print_study(rows: list[dict], paper: dict | None, mason: float, stream=sys.s
     for r in rows:
         cells = [format_mean_ci(*r["values"][c]) for c in columns]
         print(
-            f"{r['label']:12s} " + " ".join(f"{c:>16s}" for c in cells)
+            f"{r['label']:12s} "
+            + " ".join(f"{c:>16s}" for c in cells)
             + f" {r['tau']:7.3g} {r['steps']:7d} {r['wall']:7.0f}",
             file=stream,
         )

@@ -12,12 +12,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.patches import Circle, Polygon  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Polygon
 
-from ersim.io import read_config, read_observables, read_trajectory  # noqa: E402
+from ersim.io import read_config, read_observables, read_trajectory
 
 VISCOSITY_NAMES = ("eta_T", "eta_H", "eta_SP", "eta_xF")
 _LABELS = {
@@ -101,11 +101,19 @@ def snapshot(path, time: float | None = None) -> Figure:
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
-    ax.annotate("", xy=(hi[0] - 0.5, lo[1] + 4.0), xytext=(hi[0] - 0.5, lo[1] + 0.8),
-                arrowprops=dict(arrowstyle="->", color="C3", lw=2))
+    ax.annotate(
+        "",
+        xy=(hi[0] - 0.5, lo[1] + 4.0),
+        xytext=(hi[0] - 0.5, lo[1] + 0.8),
+        arrowprops=dict(arrowstyle="->", color="C3", lw=2),
+    )
     ax.text(hi[0] - 1.0, lo[1] + 4.3, "E", color="C3")
-    ax.annotate("", xy=(lo[0] + 4.0, hi[1] - 0.6), xytext=(lo[0] + 0.8, hi[1] - 0.6),
-                arrowprops=dict(arrowstyle="->", color="C2", lw=2))
+    ax.annotate(
+        "",
+        xy=(lo[0] + 4.0, hi[1] - 0.6),
+        xytext=(lo[0] + 0.8, hi[1] - 0.6),
+        arrowprops=dict(arrowstyle="->", color="C2", lw=2),
+    )
     ax.text(lo[0] + 4.3, hi[1] - 0.9, "flow", color="C2")
     ax.set_title(f"t = {traj['time'][k]:.3g}   " + _title(path), fontsize=9)
     return fig
@@ -155,11 +163,19 @@ def flow_curve(points: list[dict], paper: list[dict] | None = None) -> Figure:
         if ma.size >= 2:
             tau_b, eta_b = bingham_fit(ma, tau)
             grid = np.linspace(0.0, ma.max(), 100)
-            ax2.plot(grid, tau_b + eta_b * grid, "--", color="C3",
-                     label=rf"Bingham $\tau_B$ = {tau_b:.3g}, $\eta_B$ = {eta_b:.3g}")
+            ax2.plot(
+                grid,
+                tau_b + eta_b * grid,
+                "--",
+                color="C3",
+                label=rf"Bingham $\tau_B$ = {tau_b:.3g}, $\eta_B$ = {eta_b:.3g}",
+            )
         if paper:
-            pt = [(q["mason"], q["eta_T"]["mean"] * q["mason"]) for q in paper
-                  if "eta_T" in q and math.isfinite(q["mason"])]
+            pt = [
+                (q["mason"], q["eta_T"]["mean"] * q["mason"])
+                for q in paper
+                if "eta_T" in q and math.isfinite(q["mason"])
+            ]
             if pt:
                 ax2.plot(*np.array(pt).T, "s", mfc="none", color="C0", label="paper")
     ax2.set_xlabel("Ma")

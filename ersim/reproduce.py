@@ -75,9 +75,7 @@ def _num(value: str) -> float | None:
 
 def paper_cases() -> list[PaperCase]:
     """All rows of Tables II/III, with Table IV's normal stresses attached where printed."""
-    chi = {
-        (row["near_field"] == "yes", float(row["Ma"])): row for row in _read_csv("table4_normal_stress.csv")
-    }
+    chi = {(row["near_field"] == "yes", float(row["Ma"])): row for row in _read_csv("table4_normal_stress.csv")}
     cases = []
     for row in _read_csv("table2_viscosities.csv"):
         near_field = row["near_field"] == "yes"
@@ -99,7 +97,7 @@ def select_cases(large: bool, near_field: str, masons: list[float] | None) -> li
     for case in paper_cases():
         if case.n != 25 and not large:
             continue
-        if near_field == "no" and case.near_field or near_field == "yes" and not case.near_field:
+        if (near_field == "no" and case.near_field) or (near_field == "yes" and not case.near_field):
             continue
         if masons is not None and not any(
             (math.isinf(m) and math.isinf(case.mason)) or (not math.isinf(m) and math.isclose(m, case.mason))
@@ -188,8 +186,12 @@ def ensemble_averages(paths: list[Path], transient: float | None) -> dict[str, d
             ci = per_run[0][name]["ci95"]
         else:
             ci = float(stdtrit(means.size - 1, 0.975) * means.std(ddof=1) / math.sqrt(means.size))
-        out[name] = {"mean": float(means.mean()), "ci95": ci, "runs": int(means.size),
-                     "per_run": [float(m) for m in means]}
+        out[name] = {
+            "mean": float(means.mean()),
+            "ci95": ci,
+            "runs": int(means.size),
+            "per_run": [float(m) for m in means],
+        }
     return out
 
 
@@ -262,23 +264,32 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--mason", default=None, help="comma-separated Mason numbers to run (default: all)")
     parser.add_argument("--near-field", choices=["both", "yes", "no"], default="both")
     parser.add_argument("--large", action="store_true", help="also the N = 49 and 2:1-box N = 50 rows")
-    parser.add_argument("--cases", default=None,
-                        help="comma-separated case names (e.g. n50_rect_2x1_ff_ma1e-4), instead of the filters")
+    parser.add_argument(
+        "--cases", default=None, help="comma-separated case names (e.g. n50_rect_2x1_ff_ma1e-4), instead of the filters"
+    )
     parser.add_argument("--processes", type=int, default=2)
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--seeds", default=None,
-                        help="comma-separated seeds (default: --seed); tables average each case over them, "
-                             "convergence takes the first as baseline and the others as variants")
-    parser.add_argument("--transient", type=float, default=None,
-                        help="average over t >= this [1/gamma_dot] (default: min(1, 0.1 T)); the paper reports "
-                             "steady values after ~7 at Ma = inf and ~3-4 at small Ma")
+    parser.add_argument(
+        "--seeds",
+        default=None,
+        help="comma-separated seeds (default: --seed); tables average each case over them, "
+        "convergence takes the first as baseline and the others as variants",
+    )
+    parser.add_argument(
+        "--transient",
+        type=float,
+        default=None,
+        help="average over t >= this [1/gamma_dot] (default: min(1, 0.1 T)); the paper reports "
+        "steady values after ~7 at Ma = inf and ~3-4 at small Ma",
+    )
     parser.add_argument("--output-interval", type=float, default=0.01)
     parser.add_argument("--no-plots", action="store_true")
     study = parser.add_argument_group("convergence (one --mason; --near-field yes or no; first values = baseline)")
     study.add_argument("--tolerances", default="2e-4", help="step-error tolerances [a]")
     study.add_argument("--contact-gaps", default="1e-6", help="contact floors [a]")
-    study.add_argument("--fixed-steps", default=None,
-                       help="explicit Euler variants with these fixed steps (the paper's integration)")
+    study.add_argument(
+        "--fixed-steps", default=None, help="explicit Euler variants with these fixed steps (the paper's integration)"
+    )
     study.add_argument("--durations", default=None, help="simulated times (default: the paper's T)")
     study.add_argument("--sizes", default="25", help="numbers of spheres")
     args = parser.parse_args(argv)
@@ -312,8 +323,11 @@ def main(argv: list[str]) -> int:
     averages = {case.name: ensemble_averages(paths[case.name], args.transient) for case in cases}
     rows = comparison_rows(cases, averages, names)
     window = "min(1, 0.1 T)" if args.transient is None else f"{args.transient:g}"
-    spread = (f"mean of seeds {','.join(map(str, seeds))} +- Student-t 95% half-width of their scatter"
-              if len(seeds) > 1 else f"seed {seeds[0]}, +- 95% block-averaging half-width")
+    spread = (
+        f"mean of seeds {','.join(map(str, seeds))} +- Student-t 95% half-width of their scatter"
+        if len(seeds) > 1
+        else f"seed {seeds[0]}, +- 95% block-averaging half-width"
+    )
     print(f"averages over t >= {window}; {spread}")
     print_table(rows)
     if len(seeds) > 1:
@@ -323,8 +337,9 @@ def main(argv: list[str]) -> int:
     if not args.no_plots:
         from ersim.reproduce_plots import plot_flow_curves, plot_time_traces
 
-        written = (plot_flow_curves(cases, averages, outdir)
-                   + plot_time_traces(cases, [paths[case.name][0] for case in cases]))
+        written = plot_flow_curves(cases, averages, outdir) + plot_time_traces(
+            cases, [paths[case.name][0] for case in cases]
+        )
         print("plots: " + ", ".join(str(p) for p in written))
     return 0
 
@@ -346,8 +361,9 @@ def _check_transient(transient: float | None, durations: list[float]) -> None:
     if transient is None:
         return
     if not (math.isfinite(transient) and 0.0 <= transient < min(durations)):
-        raise ValueError(f"--transient must lie in [0, T) of every case (shortest T = {min(durations):g}), "
-                         f"got {transient:g}")
+        raise ValueError(
+            f"--transient must lie in [0, T) of every case (shortest T = {min(durations):g}), got {transient:g}"
+        )
 
 
 def _number_list(text: str, kind, option: str, minimum=None) -> list:
@@ -396,7 +412,9 @@ def _convergence(args, outdir: Path) -> int:
     except ValueError as exc:
         print(f"ersim reproduce: {exc}", file=sys.stderr)
         return 2
-    print(f"N = {variants[0].config.n_particles} (baseline), Ma = {args.mason}, near field {'yes' if near_field else 'no'}; "
-          f"wall s: this invocation (0: file reused)")
+    print(
+        f"N = {variants[0].config.n_particles} (baseline), Ma = {args.mason}, near field {'yes' if near_field else 'no'}; "
+        f"wall s: this invocation (0: file reused)"
+    )
     print_study(study_rows(variants, outdir, walls, args.transient), case.paper or None, mason)
     return 0

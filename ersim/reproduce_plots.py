@@ -53,8 +53,14 @@ def reproduce_fig4(outdir: Path, seed: int = 1) -> list[Path]:
 
     outdir.mkdir(parents=True, exist_ok=True)
     config = SimulationConfig(
-        n_particles=25, area_fraction=0.4, eps_ratio=4.0, mason=1e-3, shear=False,
-        duration=FIG4_TIMES[-1], output_interval=0.05, seed=seed,
+        n_particles=25,
+        area_fraction=0.4,
+        eps_ratio=4.0,
+        mason=1e-3,
+        shear=False,
+        duration=FIG4_TIMES[-1],
+        output_interval=0.05,
+        seed=seed,
     )
     path = outdir / "fig4_field_only.h5"
     run_simulation(config, path, resume=True)

@@ -8,9 +8,9 @@ its last frame and continues exactly as if it had never stopped (the integrator 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -80,7 +80,7 @@ def initial_positions(config: SimulationConfig, settings: IntegratorSettings | N
 
 
 def _output_times(config: SimulationConfig) -> np.ndarray:
-    n_out = int(math.floor(config.duration / config.output_interval + 1e-9))
+    n_out = math.floor(config.duration / config.output_interval + 1e-9)
     times = config.output_interval * np.arange(n_out + 1)
     if config.duration - times[-1] > 1e-9 * config.duration:
         times = np.append(times, config.duration)

@@ -28,12 +28,25 @@ def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ersim summary", description="Time-averaged rheology of an ersim results file.")
     parser.add_argument("path", help="results file written by an ersim run (HDF5 / H5MD)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
-    parser.add_argument("--transient", type=float, default=None, metavar="T",
-                        help="discard samples at simulated time < T (default: min(1, 0.1 duration))")
-    parser.add_argument("--structure", action="store_true",
-                        help="also the near-contact microstructure of the stored frames (coordination, fabric)")
-    parser.add_argument("--contact-gap", type=float, default=CONTACT_GAP, metavar="XI",
-                        help=f"surface gap [a] below which pairs count as near contact (default {CONTACT_GAP})")
+    parser.add_argument(
+        "--transient",
+        type=float,
+        default=None,
+        metavar="T",
+        help="discard samples at simulated time < T (default: min(1, 0.1 duration))",
+    )
+    parser.add_argument(
+        "--structure",
+        action="store_true",
+        help="also the near-contact microstructure of the stored frames (coordination, fabric)",
+    )
+    parser.add_argument(
+        "--contact-gap",
+        type=float,
+        default=CONTACT_GAP,
+        metavar="XI",
+        help=f"surface gap [a] below which pairs count as near contact (default {CONTACT_GAP})",
+    )
     return parser
 
 
@@ -62,8 +75,10 @@ def _format_table(path: str, config: dict, window: dict, averages: dict) -> str:
     if not averages:
         lines.append("(no quantity has two samples after the transient)")
     elif not all(a.converged for a in averages.values()):
-        lines.append("* block error has not reached its plateau: the run is short for its correlation time,"
-                     " the interval is likely too narrow")
+        lines.append(
+            "* block error has not reached its plateau: the run is short for its correlation time,"
+            " the interval is likely too narrow"
+        )
     return "\n".join(lines)
 
 
@@ -79,8 +94,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         window, averages = time_averages(args.path, transient=args.transient)
         config = read_config(args.path)
-        structure = structure_averages(args.path, window["start"], contact_gap=args.contact_gap) if args.structure \
-            else None
+        structure = (
+            structure_averages(args.path, window["start"], contact_gap=args.contact_gap) if args.structure else None
+        )
     except FileNotFoundError as exc:
         print(f"ersim summary: {exc}", file=sys.stderr)
         return 2
@@ -97,8 +113,10 @@ def main(argv: list[str] | None = None) -> int:
             out["structure"] = {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in structure.items()}
         print(json.dumps(out, indent=2))
     else:
-        print(_format_table(args.path, config, window, averages) + ("" if structure is None
-                                                                     else _format_structure(structure)))
+        print(
+            _format_table(args.path, config, window, averages)
+            + ("" if structure is None else _format_structure(structure))
+        )
     return 0
 
 

@@ -50,8 +50,7 @@ def create_app(settings: Settings | None = None, store: JobStore | None = None) 
 
     def openapi() -> dict:
         if app.openapi_schema is None:
-            schema = get_openapi(title=app.title, version=app.version, description=app.description,
-                                 routes=app.routes)
+            schema = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
             components = schema.setdefault("components", {}).setdefault("schemas", {})
             for model in (SimulationConfig, JobCreate):
                 model_schema = model.model_json_schema(ref_template="#/components/schemas/{model}")
@@ -59,7 +58,8 @@ def create_app(settings: Settings | None = None, store: JobStore | None = None) 
                 components[model.__name__] = model_schema
             if settings.api_key:
                 schema["components"]["securitySchemes"] = {
-                    "ApiKey": {"type": "apiKey", "in": "header", "name": "X-API-Key"}}
+                    "ApiKey": {"type": "apiKey", "in": "header", "name": "X-API-Key"}
+                }
                 schema["security"] = [{"ApiKey": []}]
             app.openapi_schema = schema
         return app.openapi_schema

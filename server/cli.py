@@ -33,9 +33,18 @@ class WorkerSupervisor:
         self.restarts = 0
 
     def _command(self) -> list[str]:
-        return [sys.executable, "-m", "worker.cli", "--data-dir", str(self.settings.data_dir),
-                "--database-url", self.settings.resolved_database_url, "--no-migrate",
-                "--parent-pid", str(os.getpid())]
+        return [
+            sys.executable,
+            "-m",
+            "worker.cli",
+            "--data-dir",
+            str(self.settings.data_dir),
+            "--database-url",
+            self.settings.resolved_database_url,
+            "--no-migrate",
+            "--parent-pid",
+            str(os.getpid()),
+        ]
 
     def _environment(self) -> dict[str, str]:
         env = dict(os.environ)
@@ -60,8 +69,14 @@ class WorkerSupervisor:
                     continue
                 lived = time.monotonic() - self._started_at[slot]
                 self._backoff[slot] = 0.0 if lived > 30.0 else min(30.0, max(1.0, 2.0 * self._backoff[slot]))
-                log.warning("worker %d (pid %d) exited with %s after %.1f s; restarting in %.0f s",
-                            slot, process.pid, process.returncode, lived, self._backoff[slot])
+                log.warning(
+                    "worker %d (pid %d) exited with %s after %.1f s; restarting in %.0f s",
+                    slot,
+                    process.pid,
+                    process.returncode,
+                    lived,
+                    self._backoff[slot],
+                )
                 if self._stopping.wait(self._backoff[slot]):
                     return
                 self._spawn(slot)
@@ -99,15 +114,18 @@ def serve_main(argv: list[str] | None = None) -> int:
     parser.add_argument("--data-dir", type=Path, help="database and results directory (default ./ersim-data)")
     parser.add_argument("--database-url", help="SQLAlchemy URL (default: SQLite file in the data directory)")
     parser.add_argument("--runner", help="module:function of the simulation runner (advanced)")
-    parser.add_argument("--shutdown-grace", type=float, default=30.0,
-                        help="seconds workers get to reach a checkpoint on shutdown")
+    parser.add_argument(
+        "--shutdown-grace", type=float, default=30.0, help="seconds workers get to reach a checkpoint on shutdown"
+    )
     parser.add_argument("--log-level", default="info")
     args = parser.parse_args(argv)
     settings = _settings(args, ("host", "port", "workers", "data_dir", "database_url", "runner"))
     if settings.results_dir is not None and settings.results_dir.resolve() != settings.served_results_dir.resolve():
-        parser.error(f"the server serves results from <data-dir>/{settings.served_results_dir.name} "
-                     f"({settings.served_results_dir}); ERSIM_RESULTS_DIR={settings.results_dir} is for workers: "
-                     "point --data-dir at the shared storage instead")
+        parser.error(
+            f"the server serves results from <data-dir>/{settings.served_results_dir.name} "
+            f"({settings.served_results_dir}); ERSIM_RESULTS_DIR={settings.results_dir} is for workers: "
+            "point --data-dir at the shared storage instead"
+        )
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s[%(process)d] %(message)s")
     logging.getLogger("alembic").setLevel(logging.WARNING)  # no per-plugin start-up lines
 
@@ -131,8 +149,14 @@ def serve_main(argv: list[str] | None = None) -> int:
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda signum, _frame: received.append(signum))
     supervisor.start()
-    log.warning("ersim serve: http://%s:%d with %d workers; data in %s (database %s)", settings.host,
-                settings.port, settings.workers, settings.data_dir.resolve(), settings.resolved_database_url)
+    log.warning(
+        "ersim serve: http://%s:%d with %d workers; data in %s (database %s)",
+        settings.host,
+        settings.port,
+        settings.workers,
+        settings.data_dir.resolve(),
+        settings.resolved_database_url,
+    )
     try:
         uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level.lower())
     finally:

@@ -39,7 +39,7 @@ def validation_errors(errors, prefix: tuple = ()) -> list[dict]:
     """pydantic errors as ``{"field", "loc", "msg", "type"}`` with JSON-safe contents."""
     out = []
     for error in errors:
-        loc = list(prefix) + [part for part in error["loc"]]
+        loc = [*prefix, *error["loc"]]
         out.append({"field": _field(loc), "loc": loc, "msg": error["msg"], "type": error["type"]})
     return out
 

@@ -38,7 +38,8 @@ def read(job: Job, data_dir: Path, function: str, module: str = "ersim.io", **kw
     try:
         return getattr(library, function)(path, **kwargs)
     except (OSError, KeyError) as exc:
-        raise ApiError(503, f"results file of job {job.id} is not readable right now ({exc}); retry",
-                       headers={"Retry-After": "1"}) from exc
+        raise ApiError(
+            503, f"results file of job {job.id} is not readable right now ({exc}); retry", headers={"Retry-After": "1"}
+        ) from exc
     except ValueError as exc:
         raise ApiError(409, f"job {job.id}: {exc}") from exc

@@ -100,8 +100,9 @@ class StructureOut(BaseModel):
     contact_gap: float = Field(description="surface gap [a] below which a pair counts as near contact")
     values: dict[str, float | None] = Field(
         description="frame averages: coordination, fabric_xx/yy/xy, compressional_fraction, log10_gap, clusters, "
-                    "largest_cluster, spanning and network (fractions of the frames); null where no frame has a "
-                    "near-contact pair")
+        "largest_cluster, spanning and network (fractions of the frames); null where no frame has a "
+        "near-contact pair"
+    )
 
 
 class Series(BaseModel):
@@ -127,8 +128,10 @@ class TrajectoryOut(BaseModel):
     job_id: int
     status: JobStatus
     frames: list[Frame]
-    subsampled: bool = Field(description="more frames matched than the limit: these are evenly spaced over "
-                                         "the window, first and last included")
+    subsampled: bool = Field(
+        description="more frames matched than the limit: these are evenly spaced over "
+        "the window, first and last included"
+    )
 
 
 class SweepCreate(BaseModel):

@@ -21,11 +21,15 @@ class Settings(BaseSettings):
 
     data_dir: Path = Field(Path("ersim-data"), description="holds the SQLite database and results/*.h5")
     database_url: str | None = Field(
-        None, description="SQLAlchemy URL (sqlite:///path or postgresql+psycopg://user@host/db); "
-                          "default sqlite:///<data_dir>/ersim.db")
+        None,
+        description="SQLAlchemy URL (sqlite:///path or postgresql+psycopg://user@host/db); "
+        "default sqlite:///<data_dir>/ersim.db",
+    )
     results_dir: Path | None = Field(
-        None, description="where a worker writes job files: storage shared with the server, which serves "
-                          "<data_dir>/results (default: <data_dir>/results)")
+        None,
+        description="where a worker writes job files: storage shared with the server, which serves "
+        "<data_dir>/results (default: <data_dir>/results)",
+    )
     host: str = "127.0.0.1"
     port: int = Field(8000, ge=0, le=65535)
     workers: int = Field(2, ge=0, le=64, description="worker processes started by `ersim serve`")
@@ -34,8 +38,11 @@ class Settings(BaseSettings):
     lease_seconds: float = Field(60.0, gt=0.0, description="a claimed job's lease; renewed by heartbeats")
     heartbeat_seconds: float = Field(10.0, gt=0.0, description="interval of lease-renewing heartbeats")
     poll_seconds: float = Field(1.0, gt=0.0, description="idle worker's wait between claim attempts")
-    listen: bool = Field(True, description="PostgreSQL: idle workers wait on LISTEN/NOTIFY (claim attempts "
-                                           "then only every lease_seconds / 2) instead of polling")
+    listen: bool = Field(
+        True,
+        description="PostgreSQL: idle workers wait on LISTEN/NOTIFY (claim attempts "
+        "then only every lease_seconds / 2) instead of polling",
+    )
     max_jobs: int | None = Field(None, ge=1, description="a worker exits after running this many jobs")
     idle_timeout: float | None = Field(None, ge=0.0, description="a worker exits after this long without a job")
     max_attempts: int = Field(3, ge=1, le=100, description="default bound on claims of one job")
@@ -45,7 +52,7 @@ class Settings(BaseSettings):
     max_series_points: int = Field(1_000_000, ge=1, description="cap on points per observables request")
 
     @model_validator(mode="after")
-    def _heartbeat_within_lease(self) -> "Settings":
+    def _heartbeat_within_lease(self) -> Settings:
         if self.heartbeat_seconds >= self.lease_seconds:
             raise ValueError(
                 f"heartbeat_seconds ({self.heartbeat_seconds}) must be shorter than lease_seconds ({self.lease_seconds})"

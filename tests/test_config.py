@@ -19,8 +19,10 @@ def test_defaults_are_the_papers_case():
 def test_a_stored_config_without_contact_gap_is_the_default_floor():
     """Results files written before contact_gap was a config field resume as the 1e-6 floor they ran with."""
     old = '{"mason": 0.0001, "seed": 1, "initial": "chained"}'
-    assert SimulationConfig.model_validate_json(old).canonical_json() == SimulationConfig(
-        mason=1e-4, seed=1, initial="chained", contact_gap=1e-6).canonical_json()
+    assert (
+        SimulationConfig.model_validate_json(old).canonical_json()
+        == SimulationConfig(mason=1e-4, seed=1, initial="chained", contact_gap=1e-6).canonical_json()
+    )
 
 
 def test_mason_forms():

@@ -61,7 +61,7 @@ def test_overlap_names_pair_and_amount():
 def test_overlap_across_periodic_boundary():
     lat = g.sheared_lattice(10.0, 10.0, 16.0, 0.0)
     pos = np.array([[0.5, 5.0, 0.0], [9.0, 5.0, 0.0]])  # 1.5 apart through the x boundary
-    with pytest.raises(ValueError, match="overlap 0.5"):
+    with pytest.raises(ValueError, match=r"overlap 0\.5"):
         g.check_no_overlap(pos, lat)
 
 
@@ -71,9 +71,7 @@ def test_pairs_within_matches_brute_force():
     pos = rng.random((6, 3)) @ lat
     cutoff = 4.5
     pl = g.pairs_within(pos, lat, cutoff)
-    found = sorted(
-        (int(i), int(j), round(float(d), 9)) for i, j, d in zip(pl.i, pl.j, pl.distance)
-    )
+    found = sorted((int(i), int(j), round(float(d), 9)) for i, j, d in zip(pl.i, pl.j, pl.distance))
     brute = []
     rng3 = range(-4, 5)
     for i in range(6):

@@ -87,8 +87,9 @@ def two_sphere_field(law):
 
 def test_lubrication_like_approach_never_overlaps():
     """U ~ gap (the 1/xi lubrication law): the gap decays as exp(-t) and stays positive."""
-    integ = ShearedCellIntegrator(two_sphere_field(lambda g: g), 40.0, 40.0, 16.0, 0.0,
-                                  IntegratorSettings(tolerance=1e-6, dt_max=0.1))
+    integ = ShearedCellIntegrator(
+        two_sphere_field(lambda g: g), 40.0, 40.0, 16.0, 0.0, IntegratorSettings(tolerance=1e-6, dt_max=0.1)
+    )
     pos = np.array([[10.0, 10.0, 0.0], [13.0, 10.0, 0.0]])
     state = integ.advance(IntegratorState(pos, 0.0, 0.0, 0, 1e-3), 8.0)
     gap = state.positions[1, 0] - state.positions[0, 0] - 2.0
@@ -112,8 +113,7 @@ def test_contact_floor_holds_a_constant_push():
 def test_step_that_overlaps_deeply_is_retried():
     """A huge first step would put the spheres through each other: it is rejected and shortened."""
     settings = IntegratorSettings(tolerance=1.0, dt_max=1.0, contact_gap=1e-6)
-    integ = ShearedCellIntegrator(two_sphere_field(lambda g: 10.0 * max(g, 0.0) + 0.1), 40.0, 40.0, 16.0, 0.0,
-                                  settings)
+    integ = ShearedCellIntegrator(two_sphere_field(lambda g: 10.0 * max(g, 0.0) + 0.1), 40.0, 40.0, 16.0, 0.0, settings)
     pos = np.array([[10.0, 10.0, 0.0], [13.0, 10.0, 0.0]])
     state = integ.advance(IntegratorState(pos, 0.0, 0.0, 0, 1.0), 1.0)
     assert state.positions[1, 0] - state.positions[0, 0] - 2.0 >= 0.5e-6 * (1 - 1e-9)
@@ -151,8 +151,9 @@ def test_fixed_euler_steps_follow_the_discrete_map():
     start = np.array([[1.0, 2.0, 0.0]])
     errors = []
     for dt in (0.01, 0.005):
-        integ = ShearedCellIntegrator(lambda p, s: -(p - centre), 10.0, 10.0, 16.0, 0.0,
-                                      IntegratorSettings(fixed_step=dt))
+        integ = ShearedCellIntegrator(
+            lambda p, s: -(p - centre), 10.0, 10.0, 16.0, 0.0, IntegratorSettings(fixed_step=dt)
+        )
         state = integ.advance(IntegratorState(start, 0.0, 0.0, 0, dt), 0.5)
         state = integ.advance(state, 1.0)  # an output time on a step boundary: no shortened step
         n = round(1.0 / dt)
@@ -186,8 +187,9 @@ def test_fixed_euler_steps_open_a_turning_pair_along_the_chord():
 def test_fixed_euler_step_that_overlaps_deeply_is_split():
     """A fixed step that would drive the spheres through each other is halved until the projection can
     hold the contact floor; the step count still advances by one per fixed step."""
-    integ = ShearedCellIntegrator(two_sphere_field(lambda g: 1.0), 40.0, 40.0, 16.0, 0.0,
-                                  IntegratorSettings(fixed_step=0.5, contact_gap=1e-6))
+    integ = ShearedCellIntegrator(
+        two_sphere_field(lambda g: 1.0), 40.0, 40.0, 16.0, 0.0, IntegratorSettings(fixed_step=0.5, contact_gap=1e-6)
+    )
     pos = np.array([[10.0, 10.0, 0.0], [12.3, 10.0, 0.0]])
     state = integ.advance(IntegratorState(pos, 0.0, 0.0, 0, 0.5), 1.0)
     assert state.step == 2 and state.time == 1.0

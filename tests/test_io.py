@@ -77,8 +77,12 @@ def test_round_trip(tmp_path):
     np.testing.assert_array_equal(sub["positions"][1], positions_at(6))
 
     progress = read_progress(path)
-    assert progress == {"step": 9, "time": pytest.approx(0.9), "checkpoint_step": 8,
-                        "checkpoint_time": pytest.approx(0.8)}
+    assert progress == {
+        "step": 9,
+        "time": pytest.approx(0.9),
+        "checkpoint_step": 8,
+        "checkpoint_time": pytest.approx(0.8),
+    }
 
 
 def test_h5md_layout(tmp_path):
@@ -217,8 +221,13 @@ _CHILD = textwrap.dedent(
 
 def _start_child(path, mode):
     env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(path), CONFIG.canonical_json(), mode],
-                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _CHILD, str(path), CONFIG.canonical_json(), mode],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     assert proc.stdout.readline().strip() == "ready"
     return proc
 
@@ -324,12 +333,18 @@ def test_kill_between_slot_and_marker_keeps_previous_checkpoint(tmp_path):
 def test_kill_right_after_reopening_leaves_readable_file(tmp_path):
     path = tmp_path / "run.h5"
     write_run(path, range(6), checkpoint_every=2)
-    child = ("import os, signal, sys; from ersim.io import RunWriter; RunWriter.open_existing(sys.argv[1]); "
-             "os.kill(os.getpid(), signal.SIGKILL)")
+    child = (
+        "import os, signal, sys; from ersim.io import RunWriter; RunWriter.open_existing(sys.argv[1]); "
+        "os.kill(os.getpid(), signal.SIGKILL)"
+    )
     env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     assert subprocess.run([sys.executable, "-c", child, str(path)], env=env, timeout=60).returncode == -signal.SIGKILL
-    assert read_progress(path) == {"step": 4, "time": pytest.approx(0.4), "checkpoint_step": 4,
-                                   "checkpoint_time": pytest.approx(0.4)}
+    assert read_progress(path) == {
+        "step": 4,
+        "time": pytest.approx(0.4),
+        "checkpoint_step": 4,
+        "checkpoint_time": pytest.approx(0.4),
+    }
 
 
 def test_mdanalysis_reads_positions_and_box(tmp_path):
@@ -343,8 +358,7 @@ def test_mdanalysis_reads_positions_and_box(tmp_path):
         assert reader.n_atoms == N and reader.n_frames == 4
         for frame, ts in enumerate(reader):
             np.testing.assert_allclose(ts.positions, positions_at(frame), rtol=1e-6)  # MDAnalysis uses float32
-            np.testing.assert_allclose(triclinic_vectors(ts.dimensions), lattice_at(0.1 * frame % 1.0),
-                                       atol=1e-4)
+            np.testing.assert_allclose(triclinic_vectors(ts.dimensions), lattice_at(0.1 * frame % 1.0), atol=1e-4)
             assert ts.time == pytest.approx(0.1 * frame)
             assert ts.data["eta_T"] == pytest.approx(observables_at(frame)["eta_T"])
     finally:
@@ -358,8 +372,9 @@ def test_rheology_summary_of_synthetic_series(tmp_path):
     with RunWriter.create(path, LONG) as w:
         for step, t in enumerate(times):
             transient = 5.0 * np.exp(-t / 0.05)  # decays long before the default window starts at t = 1
-            w.append_observables(step, float(t), {"eta_T": 3.0 + transient + 0.1 * rng.standard_normal(),
-                                                  "energy": -2.0})
+            w.append_observables(
+                step, float(t), {"eta_T": 3.0 + transient + 0.1 * rng.standard_normal(), "energy": -2.0}
+            )
     summary = rheology_summary(path)
     assert summary["window"]["start"] == pytest.approx(1.0)
     assert summary["window"]["stop"] == pytest.approx(times[-1])
@@ -373,7 +388,6 @@ def test_rheology_summary_of_synthetic_series(tmp_path):
     assert early["values"]["eta_T"]["mean"] - 3.0 == pytest.approx(bias, abs=0.007)  # 3 sigma of the noise
 
 
-
 def test_files_of_older_versions_without_the_chi_split_still_read(tmp_path):
     """Files written before chi_SP and chi_xF were recorded hold no such series: the summary and the default
     reads skip them, and asking for them by name is a clear error."""
@@ -384,7 +398,7 @@ def test_files_of_older_versions_without_the_chi_split_still_read(tmp_path):
     assert "chi_SP" not in read_observables(path) and "chi_ER" in read_observables(path)
     summary = rheology_summary(path, transient=0.0)
     assert "chi_ER" in summary["values"] and "chi_SP" not in summary["values"]
-    with pytest.raises(ValueError, match="holds no series.*chi_xF.*older ersim"):
+    with pytest.raises(ValueError, match=r"holds no series.*chi_xF.*older ersim"):
         read_observables(path, names=["chi_ER", "chi_xF"])
     assert read_progress(path)["step"] == 29
     with RunWriter.open_existing(path) as w:  # resuming such a file keeps its layout
@@ -393,10 +407,10 @@ def test_files_of_older_versions_without_the_chi_split_still_read(tmp_path):
     series = read_observables(path)
     assert "chi_SP" not in series and series["eta_T"]["step"][-1] == 30 and len(series["chi_ER"]["step"]) == 31
 
+
 def _ersim(*args):
     env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    return subprocess.run([sys.executable, "-m", "ersim", *args], capture_output=True, text=True, env=env,
-                          timeout=60)
+    return subprocess.run([sys.executable, "-m", "ersim", *args], capture_output=True, text=True, env=env, timeout=60)
 
 
 def test_summary_cli(tmp_path):
@@ -405,8 +419,15 @@ def test_summary_cli(tmp_path):
     with RunWriter.create(path, LONG) as w:
         for step in range(400):
             t = 0.05 * step
-            w.append_observables(step, t, {"eta_T": 2.85 + 0.05 * rng.standard_normal(), "eta_H": 2.5,
-                                           "chi_T": -0.1 * (t >= 1.0) + 10.0 * (t < 1.0)})
+            w.append_observables(
+                step,
+                t,
+                {
+                    "eta_T": 2.85 + 0.05 * rng.standard_normal(),
+                    "eta_H": 2.5,
+                    "chi_T": -0.1 * (t >= 1.0) + 10.0 * (t < 1.0),
+                },
+            )
     expected = rheology_summary(path)
     assert expected["window"]["start"] == 1.0  # default: min(1, 10% of the duration 20)
 
@@ -439,8 +460,7 @@ def test_summary_cli(tmp_path):
     (tmp_path / "plain.txt").write_text("hello")
     foreign = _ersim("summary", str(tmp_path / "plain.txt"))
     bad_arg = _ersim("summary", str(path), "--transient", "soon")
-    for result, words in ((missing, "no such results file"), (foreign, "not an HDF5 file"),
-                          (bad_arg, "invalid float")):
+    for result, words in ((missing, "no such results file"), (foreign, "not an HDF5 file"), (bad_arg, "invalid float")):
         assert result.returncode == 2
         assert words in result.stderr and "Traceback" not in result.stderr
         assert len(result.stderr.strip().splitlines()) == 1

@@ -27,6 +27,7 @@ def zero_stresslets(n):
 
 # ---------------------------------------------------------------- stress formulas
 
+
 def test_isolated_sphere_stresslets_give_monolayer_einstein_viscosity():
     s_h = zero_stresslets(25)
     s_h[:, 0, 1] = s_h[:, 1, 0] = 1.0  # the isolated sphere's stresslet in its own unit
@@ -41,9 +42,9 @@ def test_prefactors_against_dimensional_bulk_stress():
     """Batchelor's particle stress n<S> - n<xF> (<.>: mean per particle) in SI numbers, / (eta gamma_dot)."""
     rng = np.random.default_rng(3)
     n, a, eta, gamma_dot, eps, beta_e = 9, 1.7e-6, 0.31, 12.0, 2.2e-11, 3.0e5
-    area = n * math.pi * a ** 2 / PHI
+    area = n * math.pi * a**2 / PHI
     density = n / (area * 2 * a)
-    mason = eta * gamma_dot / (2 * eps * beta_e ** 2)
+    mason = eta * gamma_dot / (2 * eps * beta_e**2)
     sym = rng.standard_normal((n, 3, 3))
     s_h, s_p = sym + sym.transpose(0, 2, 1), 0.3 * (sym.transpose(0, 2, 1) @ sym)  # symmetric
     x = rng.uniform(-5, 5, (n, 3))
@@ -51,8 +52,10 @@ def test_prefactors_against_dimensional_bulk_stress():
     f -= f.mean(axis=0)
     virial = pairwise_virial(x, f)
 
-    stress = (density * (10 / 3 * math.pi * eta * a ** 3 * gamma_dot) * (s_h + s_p).sum(axis=0) / n
-              - density * np.einsum("ai,aj->ij", x * a, f * 12 * math.pi * eps * a ** 2 * beta_e ** 2) / n)
+    stress = (
+        density * (10 / 3 * math.pi * eta * a**3 * gamma_dot) * (s_h + s_p).sum(axis=0) / n
+        - density * np.einsum("ai,aj->ij", x * a, f * 12 * math.pi * eps * a**2 * beta_e**2) / n
+    )
     stress /= eta * gamma_dot
     r = monolayer_rheology(s_h, s_p, virial, PHI, mason)
     assert r["eta_T"] - 1.0 == pytest.approx(stress[1, 0], rel=1e-12)
@@ -68,7 +71,7 @@ def point_dipole_energy(x1, x2):
     """Two point dipoles along y: U = (1/3)(1 - 3 cos^2 theta) / r^3 [12 pi eps a^3 (beta E)^2]."""
     d = x2 - x1
     r = np.linalg.norm(d)
-    return (1.0 - 3.0 * (d[1] / r) ** 2) / (3.0 * r ** 3)
+    return (1.0 - 3.0 * (d[1] / r) ** 2) / (3.0 * r**3)
 
 
 def point_dipole_force_on_2(x1, x2):
@@ -77,16 +80,16 @@ def point_dipole_force_on_2(x1, x2):
     r = np.linalg.norm(d)
     c = d[1] / r
     e_r, e_y = d / r, np.array([0.0, 1.0, 0.0])
-    return ((1.0 - 5.0 * c ** 2) * e_r + 2.0 * c * e_y) / r ** 4
+    return ((1.0 - 5.0 * c**2) * e_r + 2.0 * c * e_y) / r**4
 
 
 def test_aligned_pair_virial_by_hand():
     x = np.array([[1.0, -0.5, 0.0], [1.0, 2.0, 0.0]])  # r = 2.5 along the field
     f2 = point_dipole_force_on_2(x[0], x[1])
-    np.testing.assert_allclose(f2, [0.0, -2.0 / 2.5 ** 4, 0.0], atol=1e-15)  # attraction 2/r^4
+    np.testing.assert_allclose(f2, [0.0, -2.0 / 2.5**4, 0.0], atol=1e-15)  # attraction 2/r^4
     virial = pairwise_virial(x, np.array([-f2, f2]))
     expected = np.zeros((3, 3))
-    expected[1, 1] = 2.5 * 2.0 / 2.5 ** 4
+    expected[1, 1] = 2.5 * 2.0 / 2.5**4
     np.testing.assert_allclose(virial, expected, atol=1e-15)
     r = monolayer_rheology(zero_stresslets(2), zero_stresslets(2), virial, PHI, 1e-3)
     assert r["chi_ER"] == pytest.approx(-3 * PHI / (2 * 1e-3) * expected[1, 1], rel=1e-14)  # negative
@@ -98,8 +101,15 @@ def test_tilted_pair_shear_stress_is_strain_derivative_of_energy():
     x = np.array([[0.3, 0.1, 0.0], [1.2, 2.6, 0.0]])  # a chain tilted by the flow
     f2 = point_dipole_force_on_2(x[0], x[1])
     h = 1e-6
-    np.testing.assert_allclose(-f2, [(point_dipole_energy(x[0], x[1] + h * e) - point_dipole_energy(
-        x[0], x[1] - h * e)) / (2 * h) for e in np.eye(3)], rtol=1e-7, atol=1e-12)  # force = -grad U
+    np.testing.assert_allclose(
+        -f2,
+        [
+            (point_dipole_energy(x[0], x[1] + h * e) - point_dipole_energy(x[0], x[1] - h * e)) / (2 * h)
+            for e in np.eye(3)
+        ],
+        rtol=1e-7,
+        atol=1e-12,
+    )  # force = -grad U
 
     def sheared_energy(gamma):
         shear = np.eye(3)
@@ -149,9 +159,10 @@ def test_rheology_validation():
 
 # ---------------------------------------------------------------- block averages
 
+
 def ar1(rng, n_series, n, phi, burn=2000):
     """Unit-variance AR(1) series x_t = phi x_{t-1} + sqrt(1 - phi^2) e_t (zero mean)."""
-    e = rng.standard_normal((n_series, n + burn)) * math.sqrt(1.0 - phi ** 2)
+    e = rng.standard_normal((n_series, n + burn)) * math.sqrt(1.0 - phi**2)
     return lfilter([1.0], [1.0, -phi], e, axis=1)[:, burn:]
 
 
@@ -279,7 +290,11 @@ def test_contact_clusters_of_a_packing_a_flow_aligned_row_and_a_self_touching_sp
 
     packed, lattice = _triangular_lattice(2.05, 4, 2)
     assert contact_clusters(packed, lattice, contact_gap=0.1) == {
-        "clusters": 1.0, "largest_cluster": 16.0, "spanning": 1.0, "network": 1.0}
+        "clusters": 1.0,
+        "largest_cluster": 16.0,
+        "spanning": 1.0,
+        "network": 1.0,
+    }
     # two rows along the flow direction x, each closing on itself along (L_x, 0, 0) only: not spanning the field
     rows = np.array([[2.05 * k + 0.2, y, 0.0] for y in (1.0, 6.0) for k in range(4)])
     flat = contact_clusters(rows, np.diag([8.2, 12.0, 16.0]), contact_gap=0.1)
@@ -315,8 +330,9 @@ def test_structure_averages_read_the_frames_after_the_transient(tmp_path):
     import sys
 
     def summary(*extra):
-        return subprocess.run([sys.executable, "-m", "ersim", "summary", str(path), *extra], capture_output=True,
-                              text=True, timeout=120)
+        return subprocess.run(
+            [sys.executable, "-m", "ersim", "summary", str(path), *extra], capture_output=True, text=True, timeout=120
+        )
 
     out = summary("--structure", "--json", "--transient", "0.5")
     assert out.returncode == 0, out.stderr

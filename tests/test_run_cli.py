@@ -12,15 +12,24 @@ from ersim.reproduce import paper_cases, select_cases
 
 
 def ersim(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "ersim", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=300)
+    return subprocess.run([sys.executable, "-m", "ersim", *args], cwd=cwd, capture_output=True, text=True, timeout=300)
 
 
 @pytest.fixture(scope="module")
 def finished_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("run")
-    (d / "c.json").write_text(json.dumps({"n_particles": 4, "area_fraction": 0.2, "mason": 0.05,
-                                          "duration": 0.06, "output_interval": 0.02, "seed": 3}))
+    (d / "c.json").write_text(
+        json.dumps(
+            {
+                "n_particles": 4,
+                "area_fraction": 0.2,
+                "mason": 0.05,
+                "duration": 0.06,
+                "output_interval": 0.02,
+                "seed": 3,
+            }
+        )
+    )
     out = ersim("run", "c.json", "-o", "r.h5", cwd=d)
     assert out.returncode == 0, out.stderr
     return d, out
@@ -46,8 +55,9 @@ def test_plot_kinds_are_png(finished_run, kind):
 
 
 def test_bad_config_is_a_message_not_a_traceback(tmp_path):
-    (tmp_path / "bad.json").write_text(json.dumps({"n_particles": -3, "area_fraction": 0.95, "mason": -1,
-                                                   "colour": "red"}))
+    (tmp_path / "bad.json").write_text(
+        json.dumps({"n_particles": -3, "area_fraction": 0.95, "mason": -1, "colour": "red"})
+    )
     out = ersim("run", "bad.json", "-o", "x.h5", cwd=tmp_path)
     assert out.returncode != 0 and "Traceback" not in out.stderr
     for field in ("n_particles", "area_fraction", "mason", "colour"):
@@ -74,10 +84,16 @@ def test_convergence_study_varies_one_factor_at_a_time():
     from ersim.config import SimulationConfig
     from ersim.convergence import study_variants
 
-    base = SimulationConfig(n_particles=25, area_fraction=0.4, mason=1e-4, duration=10.1, seed=1,
-                            initial="chained")
-    variants = study_variants(base, seeds=[1, 2, 3], tolerances=[2e-4, 5e-5], contact_gaps=[1e-6, 1e-4],
-                              durations=[10.1, 20.0], sizes=[25, 49], fixed_steps=[2e-5])
+    base = SimulationConfig(n_particles=25, area_fraction=0.4, mason=1e-4, duration=10.1, seed=1, initial="chained")
+    variants = study_variants(
+        base,
+        seeds=[1, 2, 3],
+        tolerances=[2e-4, 5e-5],
+        contact_gaps=[1e-6, 1e-4],
+        durations=[10.1, 20.0],
+        sizes=[25, 49],
+        fixed_steps=[2e-5],
+    )
     labels = [v.label for v in variants]
     assert labels == ["baseline", "seed2", "seed3", "tol5e-05", "euler2e-05", "gap0.0001", "T20", "N49"]
     baseline = variants[0]
@@ -95,9 +111,31 @@ def test_convergence_study_varies_one_factor_at_a_time():
 
 
 def test_convergence_command_prints_the_study_beside_the_paper(tmp_path):
-    out = ersim("reproduce", "convergence", "--mason", "1e-1", "--near-field", "no", "--durations", "0.04",
-                "--sizes", "4", "--seeds", "1,2", "--contact-gaps", "1e-6,1e-4", "--output-interval", "0.01",
-                "--fixed-steps", "1e-3", "--processes", "1", "--outdir", str(tmp_path), cwd=tmp_path)
+    out = ersim(
+        "reproduce",
+        "convergence",
+        "--mason",
+        "1e-1",
+        "--near-field",
+        "no",
+        "--durations",
+        "0.04",
+        "--sizes",
+        "4",
+        "--seeds",
+        "1,2",
+        "--contact-gaps",
+        "1e-6,1e-4",
+        "--output-interval",
+        "0.01",
+        "--fixed-steps",
+        "1e-3",
+        "--processes",
+        "1",
+        "--outdir",
+        str(tmp_path),
+        cwd=tmp_path,
+    )
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert lines[0].startswith("N = 4 (baseline), Ma = 1e-1")
@@ -105,16 +143,32 @@ def test_convergence_command_prints_the_study_beside_the_paper(tmp_path):
     assert set(rows) == {"paper", "baseline", "seed2", "euler0.001", "gap0.0001"}
     assert rows["euler0.001"][-2] == "40"  # fixed Euler steps of 1e-3 over T = 0.04
     assert rows["paper"][1] == "3.68"  # Table II, N = 25, Ma = 0.1, no near field
-    assert sorted(p.name for p in tmp_path.glob("*.h5")) == ["baseline.h5", "euler0.001.h5", "gap0.0001.h5",
-                                                             "seed2.h5"]
-    stale = ersim("reproduce", "convergence", "--mason", "1e-1", "--near-field", "no", "--durations", "0.04",
-                  "--sizes", "4", "--output-interval", "0.02", "--outdir", str(tmp_path), cwd=tmp_path)
+    assert sorted(p.name for p in tmp_path.glob("*.h5")) == ["baseline.h5", "euler0.001.h5", "gap0.0001.h5", "seed2.h5"]
+    stale = ersim(
+        "reproduce",
+        "convergence",
+        "--mason",
+        "1e-1",
+        "--near-field",
+        "no",
+        "--durations",
+        "0.04",
+        "--sizes",
+        "4",
+        "--output-interval",
+        "0.02",
+        "--outdir",
+        str(tmp_path),
+        cwd=tmp_path,
+    )
     assert stale.returncode == 2 and "Traceback" not in stale.stderr
     assert "baseline.h5 holds a run of a different config" in stale.stderr
-    for bad, message in ((["--mason", "1e-1,1e-2"], "exactly one --mason"), (["--mason", "1e-1", "--near-field",
-                         "both"], "--near-field yes or no"), (["--mason", "1e-1", "--near-field", "no", "--seeds",
-                                                               "1,x"], "--seeds must be"),
-                         (["--mason", "1e-1", "--near-field", "no", "--fixed-steps", "0"], "--fixed-steps values")):
+    for bad, message in (
+        (["--mason", "1e-1,1e-2"], "exactly one --mason"),
+        (["--mason", "1e-1", "--near-field", "both"], "--near-field yes or no"),
+        (["--mason", "1e-1", "--near-field", "no", "--seeds", "1,x"], "--seeds must be"),
+        (["--mason", "1e-1", "--near-field", "no", "--fixed-steps", "0"], "--fixed-steps values"),
+    ):
         failed = ersim("reproduce", "convergence", *bad, "--outdir", str(tmp_path / "bad"), cwd=tmp_path)
         assert failed.returncode == 2 and message in failed.stderr and "Traceback" not in failed.stderr
 
@@ -123,10 +177,12 @@ def test_cases_by_name_picks_rows_in_order_and_names_unknown_ones():
     from ersim.reproduce import cases_by_name
 
     picked = cases_by_name(["n50_rect_2x1_ff_ma1e-4", "n49_square_ff_ma1e-3"])
-    assert [(c.n, c.cell, c.mason, c.duration) for c in picked] == [(50, "rect_2x1", 1e-4, 2.6),
-                                                                   (49, "square", 1e-3, 2.0)]
+    assert [(c.n, c.cell, c.mason, c.duration) for c in picked] == [
+        (50, "rect_2x1", 1e-4, 2.6),
+        (49, "square", 1e-3, 2.0),
+    ]
     assert picked[0].paper["eta_T"] == (444.1, 58.18)
-    with pytest.raises(ValueError, match="unknown case.*n25_square_ff_ma3e-3"):
+    with pytest.raises(ValueError, match=r"unknown case.*n25_square_ff_ma3e-3"):
         cases_by_name(["n25_square_ff_ma1e-3", "n25_square_ff_ma3e-3"])
 
 
@@ -142,11 +198,18 @@ def test_ensemble_averages_pool_seeds_with_a_student_t_interval(tmp_path):
     case = cases_by_name(["n25_square_ff_ma1e-1"])[0]
     seeds = [4, 2, 7]
     paths = [case_path(tmp_path, case, s, seeds) for s in seeds]
-    assert [p.name for p in paths] == ["n25_square_ff_ma1e-1.h5", "n25_square_ff_ma1e-1_seed2.h5",
-                                       "n25_square_ff_ma1e-1_seed7.h5"]
+    assert [p.name for p in paths] == [
+        "n25_square_ff_ma1e-1.h5",
+        "n25_square_ff_ma1e-1_seed2.h5",
+        "n25_square_ff_ma1e-1_seed7.h5",
+    ]
     for seed, path in zip(seeds, paths):
-        run_simulation(SimulationConfig(n_particles=4, area_fraction=0.3, mason=0.1, duration=0.08,
-                                        output_interval=0.01, seed=seed), path)
+        run_simulation(
+            SimulationConfig(
+                n_particles=4, area_fraction=0.3, mason=0.1, duration=0.08, output_interval=0.01, seed=seed
+            ),
+            path,
+        )
     runs = [rheology_summary(p, 0.02)["values"] for p in paths]
     pooled = ensemble_averages(paths, 0.02)
     for name in ("eta_T", "eta_H", "chi_T", "energy"):
@@ -163,18 +226,22 @@ def test_ensemble_averages_pool_seeds_with_a_student_t_interval(tmp_path):
     assert later["eta_T"]["mean"] != single["eta_T"]["mean"]
 
 
-@pytest.mark.parametrize("bad, message", [
-    (["--transient", "12"], "--transient must lie in [0, T)"),
-    (["--transient", "-1"], "--transient must lie in [0, T)"),
-    (["--seeds", "1,2,1"], "must not repeat a seed"),
-    (["--seeds", "1,y"], "--seeds must be"),
-    (["--seeds", "0,-1"], "--seeds values must be >= 0"),
-    (["--seeds", f"1,{2**63}"], "--seeds must lie in [0, 2^63)"),
-    (["--seed", "-3"], "--seed must lie in [0, 2^63)"),
-])
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        (["--transient", "12"], "--transient must lie in [0, T)"),
+        (["--transient", "-1"], "--transient must lie in [0, T)"),
+        (["--seeds", "1,2,1"], "must not repeat a seed"),
+        (["--seeds", "1,y"], "--seeds must be"),
+        (["--seeds", "0,-1"], "--seeds values must be >= 0"),
+        (["--seeds", f"1,{2**63}"], "--seeds must lie in [0, 2^63)"),
+        (["--seed", "-3"], "--seed must lie in [0, 2^63)"),
+    ],
+)
 def test_reproduce_rejects_bad_window_and_seeds_before_running(tmp_path, bad, message):
-    out = ersim("reproduce", "table2", "--cases", "n25_square_ff_ma1e-1", *bad, "--outdir", str(tmp_path / "o"),
-                cwd=tmp_path)
+    out = ersim(
+        "reproduce", "table2", "--cases", "n25_square_ff_ma1e-1", *bad, "--outdir", str(tmp_path / "o"), cwd=tmp_path
+    )
     assert out.returncode == 2 and message in out.stderr and "Traceback" not in out.stderr
     assert not list(tmp_path.glob("o/*.h5"))
 

@@ -26,8 +26,9 @@ def test_nothing_moves_without_shear_or_field(tmp_path):
 
 def test_field_only_run_is_a_gradient_flow(tmp_path):
     """Without shear dW/dt = -F.M.F <= 0: the electrostatic energy never increases."""
-    cfg = SimulationConfig(n_particles=9, area_fraction=0.4, seed=2, shear=False, mason=1e-2,
-                           duration=0.6, output_interval=0.05)
+    cfg = SimulationConfig(
+        n_particles=9, area_fraction=0.4, seed=2, shear=False, mason=1e-2, duration=0.6, output_interval=0.05
+    )
     run_simulation(cfg, tmp_path / "r.h5")
     energy = read_observables(tmp_path / "r.h5", names=["energy"])["energy"]["value"]
     assert energy.size == 13
@@ -64,8 +65,15 @@ def test_contact_pushes_count_the_projection_per_interval_and_resume_exactly(tmp
     """A pair pressed together along the field closes to the contact floor, where the projection holds it:
     the per-interval push counts are 0 at t = 0, positive once the pair touches (whole numbers), and the
     same after a restart from a checkpoint (the count restarts with the integrator at a frame)."""
-    cfg = SimulationConfig(n_particles=2, area_fraction=0.05, mason=1e-3, shear=False, duration=0.05,
-                           output_interval=0.01, initial_positions=[(5.0, 5.0, 0.0), (5.0, 7.001, 0.0)])
+    cfg = SimulationConfig(
+        n_particles=2,
+        area_fraction=0.05,
+        mason=1e-3,
+        shear=False,
+        duration=0.05,
+        output_interval=0.01,
+        initial_positions=[(5.0, 5.0, 0.0), (5.0, 7.001, 0.0)],
+    )
     run_simulation(cfg, tmp_path / "a.h5")
     pushes = read_observables(tmp_path / "a.h5", names=["contact_pushes"])["contact_pushes"]["value"]
     assert pushes[0] == 0.0 and pushes[-1] > 0 and np.all(pushes == np.round(pushes))
@@ -98,9 +106,17 @@ def test_two_spheres_follow_the_two_body_trajectory(tmp_path, near_field):
     """
     mason = 1e-2
     L = 100.0
-    cfg = SimulationConfig(n_particles=2, area_fraction=2 * math.pi / L**2, shear=False, mason=mason,
-                           near_field=near_field, sheet_spacing=L, duration=0.3, output_interval=0.05,
-                           initial_positions=[[50.0, 40.0, 0.0], [50.0, 43.0, 0.0]])
+    cfg = SimulationConfig(
+        n_particles=2,
+        area_fraction=2 * math.pi / L**2,
+        shear=False,
+        mason=mason,
+        near_field=near_field,
+        sheet_spacing=L,
+        duration=0.3,
+        output_interval=0.05,
+        initial_positions=[[50.0, 40.0, 0.0], [50.0, 43.0, 0.0]],
+    )
 
     def rate(t, s):
         f_par, _, _ = two_sphere_force_functions(s, 4.0, near_field=near_field)
@@ -144,8 +160,7 @@ def test_rigid_pair_has_no_interparticle_shear_or_normal_stress(angle):
         f_el = np.vstack([d, -d])  # attraction along the line of centres [12 pi eps a^2 (beta E)^2]
         sol = solve(pos, None, forces=f_el / mason, shear_rate=1.0)
         virial = -np.einsum("ai,aj->ij", pos, f_el)
-        results[gap] = monolayer_rheology(sol.stresslets_hydrodynamic, sol.stresslets_interparticle, virial,
-                                          0.4, mason)
+        results[gap] = monolayer_rheology(sol.stresslets_hydrodynamic, sol.stresslets_interparticle, virial, 0.4, mason)
     rigid, loose = results[1e-7], results[1.0]
     assert abs(rigid["eta_xF"]) > 1.0
     assert rigid["eta_SP"] == pytest.approx(-rigid["eta_xF"], rel=1e-5, abs=1e-9)
@@ -183,13 +198,20 @@ def test_stress_power_is_dissipation_plus_energy_rate(near_field):
     """
     from ersim.hydro import resistance_matrix
 
-    cfg = SimulationConfig(n_particles=6, area_fraction=0.35, seed=11, mason=0.02, near_field=near_field,
-                           duration=1.0)
+    cfg = SimulationConfig(n_particles=6, area_fraction=0.35, seed=11, mason=0.02, near_field=near_field, duration=1.0)
     model = MonolayerModel(cfg)
     strain = 0.3
     first = np.array([1.0, 1.0, 0.0])
-    pos = np.array([first, first + 2.08 * np.array([np.sin(0.4), np.cos(0.4), 0.0]),  # gap 0.08, near the field axis
-                    [3.6, 6.0, 0.0], [6.1, 0.2, 0.0], [0.7, 5.2, 0.0], [4.2, 1.5, 0.0]])  # others >= 0.25 apart
+    pos = np.array(
+        [
+            first,
+            first + 2.08 * np.array([np.sin(0.4), np.cos(0.4), 0.0]),  # gap 0.08, near the field axis
+            [3.6, 6.0, 0.0],
+            [6.1, 0.2, 0.0],
+            [0.7, 5.2, 0.0],
+            [4.2, 1.5, 0.0],
+        ]
+    )  # others >= 0.25 apart
     lattice = model.lattice(strain)
     snap = model.snapshot(pos, strain)
     assert snap.observables["min_gap"] == pytest.approx(0.08)
@@ -206,8 +228,10 @@ def test_stress_power_is_dissipation_plus_energy_rate(near_field):
     assert dissipation > 0
 
     h = 1e-6
-    energy = [float(model._electrostatics(pos + s * h * sol.velocities, model.lattice(strain + s * h)).energy)
-              for s in (1.0, -1.0)]
+    energy = [
+        float(model._electrostatics(pos + s * h * sol.velocities, model.lattice(strain + s * h)).energy)
+        for s in (1.0, -1.0)
+    ]
     energy_rate = (energy[0] - energy[1]) / (2 * h)  # whole cell [4 pi eps a^3 beta E^2 per 1/gamma_dot]
     beta = 0.5  # eps_p / eps = 4
     phi = cfg.area_fraction

@@ -18,15 +18,25 @@ from server.settings import Settings
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ersim worker", description="Run one job worker process.")
     parser.add_argument("--data-dir", type=Path, help="data directory (default $ERSIM_DATA_DIR or ./ersim-data)")
-    parser.add_argument("--database-url", help="SQLAlchemy URL, e.g. postgresql+psycopg://user@host/ersim "
-                                               "(default: the data directory's SQLite file)")
-    parser.add_argument("--results-dir", type=Path,
-                        help="where job files are written: the server's <data-dir>/results, e.g. on a network "
-                             "filesystem (default: <data-dir>/results)")
+    parser.add_argument(
+        "--database-url",
+        help="SQLAlchemy URL, e.g. postgresql+psycopg://user@host/ersim (default: the data directory's SQLite file)",
+    )
+    parser.add_argument(
+        "--results-dir",
+        type=Path,
+        help="where job files are written: the server's <data-dir>/results, e.g. on a network "
+        "filesystem (default: <data-dir>/results)",
+    )
     parser.add_argument("--max-jobs", type=int, help="exit after running this many jobs")
     parser.add_argument("--idle-timeout", type=float, help="exit after this many seconds without a job")
-    parser.add_argument("--no-listen", dest="listen", action="store_false", default=None,
-                        help="PostgreSQL: poll every --poll-seconds instead of waiting on LISTEN/NOTIFY")
+    parser.add_argument(
+        "--no-listen",
+        dest="listen",
+        action="store_false",
+        default=None,
+        help="PostgreSQL: poll every --poll-seconds instead of waiting on LISTEN/NOTIFY",
+    )
     parser.add_argument("--runner", help="module:function of the simulation runner (advanced)")
     parser.add_argument("--lease-seconds", type=float)
     parser.add_argument("--heartbeat-seconds", type=float)
@@ -39,8 +49,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 def settings_from_args(args: argparse.Namespace) -> Settings:
     """Settings from the environment, overridden by the options given on the command line."""
-    names = ("data_dir", "database_url", "results_dir", "runner", "lease_seconds", "heartbeat_seconds",
-             "poll_seconds", "listen", "max_jobs", "idle_timeout")
+    names = (
+        "data_dir",
+        "database_url",
+        "results_dir",
+        "runner",
+        "lease_seconds",
+        "heartbeat_seconds",
+        "poll_seconds",
+        "listen",
+        "max_jobs",
+        "idle_timeout",
+    )
     overrides = {name: getattr(args, name) for name in names if getattr(args, name, None) is not None}
     return Settings(**overrides)
 

@@ -181,8 +181,7 @@ class Worker:
             self.stop_event.set()
         return self.stop_event.is_set()
 
-    def run_forever(self, burst: bool = False, max_jobs: int | None = None,
-                    idle_timeout: float | None = None) -> int:
+    def run_forever(self, burst: bool = False, max_jobs: int | None = None, idle_timeout: float | None = None) -> int:
         """Claim and run jobs until stopped; returns the number of jobs run.
 
         ``burst``: exit when the queue is empty; ``max_jobs``: exit after that many jobs; ``idle_timeout``:
@@ -244,8 +243,13 @@ class Worker:
         self.current_job_id = job.id
         log.info("job %s claimed (attempt %d%s)", job.id, job.attempts, ", reclaimed" if job.reclaimed else "")
         try:
-            with _LeaseKeeper(self.store, job, self.lease_seconds, self.heartbeat_seconds,
-                              lambda: self.store.worker_heartbeat(self.id, job.id)) as lease:
+            with _LeaseKeeper(
+                self.store,
+                job,
+                self.lease_seconds,
+                self.heartbeat_seconds,
+                lambda: self.store.worker_heartbeat(self.id, job.id),
+            ) as lease:
                 self._run_claimed(job, lease)
         finally:
             self.current_job_id = None
@@ -258,8 +262,9 @@ class Worker:
             config = SimulationConfig.model_validate(job.config)
         except Exception as exc:
             error = f"{type(exc).__name__}: {exc}"
-            self._persist(f"job {job.id} failure",
-                          lambda: self.store.fail(job.id, job.lease_token, error, retryable=False))
+            self._persist(
+                f"job {job.id} failure", lambda: self.store.fail(job.id, job.lease_token, error, retryable=False)
+            )
             log.error("job %s failed: %s", job.id, exc)
             return
 
@@ -270,10 +275,16 @@ class Worker:
             """Publish the position of the checkpoint the runner has just written and fsynced."""
             # on a transient error the progress is recorded at the next checkpoint; the lease thread retries
             with riding_out_transient(f"job {job.id}: progress record"):
-                lease.record(self.store.heartbeat(
-                    job.id, job.lease_token, self.lease_seconds,
-                    step=int(progress.step), time=float(progress.time), fraction=float(progress.fraction),
-                ))
+                lease.record(
+                    self.store.heartbeat(
+                        job.id,
+                        job.lease_token,
+                        self.lease_seconds,
+                        step=int(progress.step),
+                        time=float(progress.time),
+                        fraction=float(progress.fraction),
+                    )
+                )
             return keep_going()
 
         with exclusive_file_lock(path.with_name(path.name + ".lock"), keep_going) as locked:
@@ -305,5 +316,7 @@ class Worker:
             self._persist(f"job {job.id} release", lambda: self.store.release(job.id, token))
             log.info("job %s released to the queue (worker stopping)", job.id)
         else:
-            self._persist(f"job {job.id} failure", lambda: self.store.fail(
-                job.id, token, "the runner stopped before the end without being asked to"))
+            self._persist(
+                f"job {job.id} failure",
+                lambda: self.store.fail(job.id, token, "the runner stopped before the end without being asked to"),
+            )

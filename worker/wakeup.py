@@ -52,8 +52,9 @@ class NotifyWaiter:
         import psycopg
 
         if self._connection is None or self._connection.closed:
-            self._connection = psycopg.connect(self.conninfo, autocommit=True, connect_timeout=5,
-                                               application_name="ersim-worker-listen")
+            self._connection = psycopg.connect(
+                self.conninfo, autocommit=True, connect_timeout=5, application_name="ersim-worker-listen"
+            )
             self._connection.execute(f"LISTEN {JOBS_CHANNEL}")
         return self._connection
 

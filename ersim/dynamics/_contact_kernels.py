@@ -5,8 +5,9 @@ import numpy as np
 
 
 @numba.njit(cache=True)
-def project_pairs_gauss_seidel(positions, pair_i, pair_j, shifts, push_distance, accept_distance,
-                               target_distance, max_sweeps):
+def project_pairs_gauss_seidel(
+    positions, pair_i, pair_j, shifts, push_distance, accept_distance, target_distance, max_sweeps
+):
     """Move pairs closer than ``push_distance`` apart to ``target_distance``, one pair at a time.
 
     Gauss-Seidel sweeps over the candidate pairs (i, j, image shift: r = x_j + shift - x_i), each pair pushed

@@ -32,8 +32,8 @@ restart from a checkpoint continues bit for bit.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Callable
 
 import numpy as np
 
@@ -175,8 +175,11 @@ class ShearedCellIntegrator:
                 positions = wrap_positions(moved, self.lattice(strain))
                 elapsed += sub
             state = IntegratorState(
-                positions=positions, strain=strain, time=t_stop if landing else state.time + dt,
-                step=state.step + 1, dt=s.fixed_step,
+                positions=positions,
+                strain=strain,
+                time=t_stop if landing else state.time + dt,
+                step=state.step + 1,
+                dt=s.fixed_step,
             )
         return state
 
@@ -222,8 +225,14 @@ class ShearedCellIntegrator:
             if out is positions:
                 out = positions.copy()
             pushes, settled = project_pairs_gauss_seidel(
-                out, i.astype(np.int64), j.astype(np.int64), np.ascontiguousarray(shifts), 2.0 + floor,
-                2.0 + 0.5 * floor, 2.0 + 2.0 * floor, max_sweeps,
+                out,
+                i.astype(np.int64),
+                j.astype(np.int64),
+                np.ascontiguousarray(shifts),
+                2.0 + floor,
+                2.0 + 0.5 * floor,
+                2.0 + 2.0 * floor,
+                max_sweeps,
             )
             self.contacts_projected += int(pushes)
             if not settled:

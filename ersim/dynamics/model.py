@@ -23,7 +23,6 @@ from ersim.rheology import RHEOLOGY_NAMES, monolayer_rheology
 FIELD_DIRECTION = (0.0, 1.0, 0.0)
 
 
-
 @dataclass(frozen=True)
 class Snapshot:
     """Forces, velocities and stresses of one configuration."""
@@ -85,7 +84,7 @@ class MonolayerModel:
                 )
             )
         else:
-            obs.update({name: math.nan for name in RHEOLOGY_NAMES})
+            obs.update(dict.fromkeys(RHEOLOGY_NAMES, math.nan))
         obs["energy"] = math.nan if es is None else float(es.energy) / n
         obs["min_gap"] = minimum_gap(positions, lattice)
         return Snapshot(velocities=sol.velocities, observables=obs)

@@ -1,5 +1,18 @@
 """Electrostatics: Ewald dipole potential matrix, two-sphere near field, energy, forces, virial."""
 
-from .two_sphere import pair_dipole_response, pair_dipole_response_far_field, two_sphere_force_functions
 from .evaluate import ElectrostaticResult, evaluate
 from .ewald import EwaldParameters, dipole_potential_matrix, dipole_propagator, ewald_parameters, far_field_forces
+from .two_sphere import pair_dipole_response, pair_dipole_response_far_field, two_sphere_force_functions
+
+__all__ = [
+    "ElectrostaticResult",
+    "EwaldParameters",
+    "dipole_potential_matrix",
+    "dipole_propagator",
+    "evaluate",
+    "ewald_parameters",
+    "far_field_forces",
+    "pair_dipole_response",
+    "pair_dipole_response_far_field",
+    "two_sphere_force_functions",
+]

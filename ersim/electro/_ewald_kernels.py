@@ -422,7 +422,10 @@ def forces_from_images(img_a, img_c, img_r, img_radial, dipoles, pair_forces, vi
         sa_r = dipoles[a, 0] * r0 + dipoles[a, 1] * r1 + dipoles[a, 2] * r2
         sc_r = dipoles[c, 0] * r0 + dipoles[c, 1] * r1 + dipoles[c, 2] * r2
         for k in range(3):
-            g[k] = cc * (img_r[m, k] * sa_sc + dipoles[a, k] * sc_r + dipoles[c, k] * sa_r) - dd * img_r[m, k] * sa_r * sc_r
+            g[k] = (
+                cc * (img_r[m, k] * sa_sc + dipoles[a, k] * sc_r + dipoles[c, k] * sa_r)
+                - dd * img_r[m, k] * sa_r * sc_r
+            )
         weight = third if c != a else 0.5 * third
         for i in range(3):
             for j in range(3):
@@ -453,7 +456,9 @@ def reciprocal_phases(positions, reciprocal, k_int):
     for a in range(n):
         for j in range(3):
             theta = (
-                reciprocal[j, 0] * positions[a, 0] + reciprocal[j, 1] * positions[a, 1] + reciprocal[j, 2] * positions[a, 2]
+                reciprocal[j, 0] * positions[a, 0]
+                + reciprocal[j, 1] * positions[a, 1]
+                + reciprocal[j, 2] * positions[a, 2]
             )
             c1 = math.cos(theta)
             s1 = math.sin(theta)

@@ -176,8 +176,7 @@ class _LatticeSums:
     @property
     def real_space(self) -> tuple:
         """The lattice arguments shared by every real-space kernel, in their order."""
-        return (self.lattice, self.inv_lattice, self.periodic, self.shifts, self.shift_norms, self.alpha,
-                self.r_cut)
+        return (self.lattice, self.inv_lattice, self.periodic, self.shifts, self.shift_norms, self.alpha, self.r_cut)
 
 
 _HALF_CELL_CORNERS = np.array([[i, j, k] for i in (-0.5, 0.5) for j in (-0.5, 0.5) for k in (-0.5, 0.5)])
@@ -319,9 +318,7 @@ def _far_field_forces(ws: _Workspace, dipoles: np.ndarray) -> tuple[np.ndarray, 
         )
     if sums.periodic and sums.k_vectors.shape[0]:
         kv, gk = sums.k_vectors, sums.k_weights
-        k_dot_sin, k_dot_cos, d_phi = _k.reciprocal_structure(
-            dipoles, ws.cos_phase, ws.sin_phase, kv, gk, sums.alpha
-        )
+        k_dot_sin, k_dot_cos, d_phi = _k.reciprocal_structure(dipoles, ws.cos_phase, ws.sin_phase, kv, gk, sums.alpha)
         _k.reciprocal_pair_forces(
             k_dot_sin,
             k_dot_cos,

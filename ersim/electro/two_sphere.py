@@ -65,8 +65,8 @@ import numpy as np
 
 from .._cache import cache_dir
 from . import _two_sphere_series as series
-from .ewald import beta_from_eps_ratio
 from ._two_sphere_kernels import far_field_response, lookup_response
+from .ewald import beta_from_eps_ratio
 
 try:  # single-threaded BLAS: the many small solves of a table build are slowed down by thread contention
     from threadpoolctl import threadpool_limits
@@ -91,7 +91,7 @@ EPS_RATIO_MAX = 40.0
 #: Separations this far inside contact (rounding of |x_a - x_b|) are treated as contact.
 CONTACT_SLACK = 1e-9
 
-_TABLES: dict[float, "_DipoleTable"] = {}
+_TABLES: dict[float, _DipoleTable] = {}
 _TABLES_LOCK = threading.Lock()
 
 
@@ -150,12 +150,12 @@ class _DipoleTable:
     def grid(delta: float) -> np.ndarray:
         """Separations s_i of the nodes, uniform in u = log(s - 2 + delta), from contact to >= S_MAX."""
         u_first = math.log(delta)
-        n_nodes = int(math.ceil((math.log(S_MAX - 2.0 + delta) - u_first) / U_STEP)) + 1
+        n_nodes = math.ceil((math.log(S_MAX - 2.0 + delta) - u_first) / U_STEP) + 1
         u = u_first + U_STEP * np.arange(n_nodes)
         return np.maximum(2.0 + np.exp(u) - delta, 2.0)
 
     @classmethod
-    def build(cls, eps_ratio: float) -> "_DipoleTable":
+    def build(cls, eps_ratio: float) -> _DipoleTable:
         """Solve the twin-multipole series at every node.
 
         Far to near, each node by the truncation rule (starting from the previous node's L), until the rule
@@ -197,9 +197,7 @@ class _DipoleTable:
     def __call__(self, s: np.ndarray) -> np.ndarray:
         """(len(s), 4) array of p_par, p_perp, dp_par/ds, dp_perp/ds for a flat float64 array s."""
         out = np.empty((s.shape[0], 4))
-        lookup_response(
-            s, self.beta, self.u_first, U_STEP, self.delta, self.n_linear, self.s_nodes, self.nodes, out
-        )
+        lookup_response(s, self.beta, self.u_first, U_STEP, self.delta, self.n_linear, self.s_nodes, self.nodes, out)
         return out
 
     # -- cache -----------------------------------------------------------------------------------
@@ -226,7 +224,7 @@ class _DipoleTable:
         return np.array([TABLE_VERSION, self.eps_ratio, self.delta, U_STEP, S_MAX, series.P_TOL, series.DP_TOL])
 
     @classmethod
-    def load(cls, eps_ratio: float) -> "_DipoleTable | None":
+    def load(cls, eps_ratio: float) -> _DipoleTable | None:
         """The cached table, or None if absent, unreadable or built with other parameters."""
         try:
             with np.load(cls.path(eps_ratio)) as data:

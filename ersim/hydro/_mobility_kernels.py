@@ -67,7 +67,7 @@ def radial_scalars(r, xi, table, out):
     n_s = table.shape[0]
     for s in range(n_s):
         out[s] = 0.0
-    rp = r ** P_MIN
+    rp = r**P_MIN
     for ip in range(N_POW):
         be = rp * e0
         bg = rp * g
@@ -85,7 +85,17 @@ def pair_block(rvec, xi, table, blk, sc, d, v, s, eps_d):
     r = math.sqrt(rvec[0] * rvec[0] + rvec[1] * rvec[1] + rvec[2] * rvec[2])
     radial_scalars(r, xi, table, sc)
     xa, ya, yb, xc, yc, efv, efs, et, esa, es2b, ese = (
-        sc[0], sc[1], sc[2], sc[3], sc[4], sc[5], sc[6], sc[7], sc[8], sc[9], sc[10]
+        sc[0],
+        sc[1],
+        sc[2],
+        sc[3],
+        sc[4],
+        sc[5],
+        sc[6],
+        sc[7],
+        sc[8],
+        sc[9],
+        sc[10],
     )
     for i in range(3):
         d[i] = rvec[i] / r

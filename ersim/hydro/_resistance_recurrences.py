@@ -64,8 +64,9 @@ def _axisymmetric_kernel(order, n_start, binom, P, V):
     for n in range(1, size):
         for s in range(1, size):
             b = binom[n + s, n]
-            w_up[n, s] = b * n * (2.0 * n + 1.0) * (2.0 * n * s - n - s + 2.0) / (
-                2.0 * (n + 1.0) * (2.0 * s - 1.0) * (n + s))
+            w_up[n, s] = (
+                b * n * (2.0 * n + 1.0) * (2.0 * n * s - n - s + 2.0) / (2.0 * (n + 1.0) * (2.0 * s - 1.0) * (n + s))
+            )
             w_low[n, s] = b * n * (2.0 * n - 1.0) / (2.0 * (n + 1.0))
             w_v[n, s] = b * n * (4.0 * n * n - 1.0) / (2.0 * (n + 1.0) * (2.0 * s + 1.0))
             w_vsum[n, s] = b
@@ -139,8 +140,13 @@ def _transverse_kernel(order, n_start, p_start, q_start, binom, P, V, Q):
     for n in range(1, size):
         for s in range(1, size):
             b = binom[n + s, n + 1]
-            w_up[n, s] = b * (2.0 * n + 1.0) / (2.0 * (n + 1.0)) * (
-                3.0 * (n + s) - (n * s + 1.0) * (2.0 * n * s - s - n + 2.0)) / (s * (n + s) * (2.0 * s - 1.0))
+            w_up[n, s] = (
+                b
+                * (2.0 * n + 1.0)
+                / (2.0 * (n + 1.0))
+                * (3.0 * (n + s) - (n * s + 1.0) * (2.0 * n * s - s - n + 2.0))
+                / (s * (n + s) * (2.0 * s - 1.0))
+            )
             w_low[n, s] = b * n * (2.0 * n - 1.0) / (2.0 * (n + 1.0))
             w_v[n, s] = b * n * (4.0 * n * n - 1.0) / (2.0 * (n + 1.0) * (2.0 * s + 1.0))
             w_q[n, s] = b * 2.0 * (4.0 * n * n - 1.0) / (3.0 * (n + 1.0))
@@ -167,9 +173,13 @@ def _zm_kernel(order, binom, P, V, Q):
     for n in range(2, size):
         for s in range(2, size):
             b = binom[n + s, n + 2]
-            w_up[n, s] = b * (2.0 * n + 1.0) / (n + 1.0) * (
-                n * s * (n + s - 2.0 * n * s - 2.0) - 4.0 * (2.0 * n * s - 4.0 * s - 4.0 * n + 2.0)) / (
-                2.0 * s * (n + s) * (2.0 * s - 1.0))
+            w_up[n, s] = (
+                b
+                * (2.0 * n + 1.0)
+                / (n + 1.0)
+                * (n * s * (n + s - 2.0 * n * s - 2.0) - 4.0 * (2.0 * n * s - 4.0 * s - 4.0 * n + 2.0))
+                / (2.0 * s * (n + s) * (2.0 * s - 1.0))
+            )
             w_low[n, s] = b * n * (2.0 * n - 1.0) / (2.0 * (n + 1.0))
             w_v[n, s] = b * n * (2.0 * n + 1.0) * (2.0 * n - 1.0) / (2.0 * (n + 1.0) * (2.0 * s + 1.0))
             w_q[n, s] = b * 2.0 * (2.0 * n + 1.0) * (2.0 * n - 1.0) / (n + 1.0)
@@ -246,17 +256,28 @@ def series_coefficients(k_max: int) -> dict[str, np.ndarray]:
     odd = 1.0 - even
     c_x11c, c_x12c = torsion_series_coefficients(k_max)
     return {
-        "X11C": c_x11c, "X12C": c_x12c,
-        "X11A": even * c_xa, "X12A": -odd * c_xa,
-        "Y11A": even * c_ya, "Y12A": -odd * c_ya,
-        "Y11B": 2.0 * odd * c_yb, "Y12B": -2.0 * even * c_yb,
-        "Y11C": even * c_yc, "Y12C": odd * c_yc,
-        "X11G": 0.75 * odd * c_xg, "X12G": -0.75 * even * c_xg,
-        "Y11G": 0.75 * odd * c_yg, "Y12G": -0.75 * even * c_yg,
-        "Y11H": -0.375 * even * c_yh, "Y12H": -0.375 * odd * c_yh,
-        "X11M": even * c_xm, "X12M": odd * c_xm,
-        "Y11M": even * c_ym, "Y12M": odd * c_ym,
-        "Z11M": even * c_zm, "Z12M": -odd * c_zm,
+        "X11C": c_x11c,
+        "X12C": c_x12c,
+        "X11A": even * c_xa,
+        "X12A": -odd * c_xa,
+        "Y11A": even * c_ya,
+        "Y12A": -odd * c_ya,
+        "Y11B": 2.0 * odd * c_yb,
+        "Y12B": -2.0 * even * c_yb,
+        "Y11C": even * c_yc,
+        "Y12C": odd * c_yc,
+        "X11G": 0.75 * odd * c_xg,
+        "X12G": -0.75 * even * c_xg,
+        "Y11G": 0.75 * odd * c_yg,
+        "Y12G": -0.75 * even * c_yg,
+        "Y11H": -0.375 * even * c_yh,
+        "Y12H": -0.375 * odd * c_yh,
+        "X11M": even * c_xm,
+        "X12M": odd * c_xm,
+        "Y11M": even * c_ym,
+        "Y12M": odd * c_ym,
+        "Z11M": even * c_zm,
+        "Z12M": -odd * c_zm,
     }
 
 

@@ -192,8 +192,17 @@ def pair_scalars(r, xi: float = 0.0) -> np.ndarray:
 def pair_block(rvec: np.ndarray, xi: float = 0.0) -> np.ndarray:
     """11 x 11 block of M_inf coupling particle alpha to a source particle beta at separation rvec = x_a - x_b."""
     blk = np.zeros((N_COMPONENTS, N_COMPONENTS))
-    _k.pair_block(np.asarray(rvec, dtype=np.float64), float(xi), _radial_scalar_table(float(xi)), blk,
-                  np.empty(11), np.empty(3), np.empty((5, 3)), np.empty(5), np.empty((3, 3)))
+    _k.pair_block(
+        np.asarray(rvec, dtype=np.float64),
+        float(xi),
+        _radial_scalar_table(float(xi)),
+        blk,
+        np.empty(11),
+        np.empty(3),
+        np.empty((5, 3)),
+        np.empty(5),
+        np.empty((3, 3)),
+    )
     return blk
 
 
@@ -251,8 +260,9 @@ _COST_FOURIER = 0.85
 _COST_IN_PLANE = 0.6  # the monolayer's direct 6 x 6 real-space blocks
 
 
-def default_ewald_parameter(lattice: np.ndarray, n_particles: int = 1, monolayer: bool = False,
-                            tolerance: float = 1e-12) -> float:
+def default_ewald_parameter(
+    lattice: np.ndarray, n_particles: int = 1, monolayer: bool = False, tolerance: float = 1e-12
+) -> float:
     """Splitting parameter xi [1/a] that minimises the estimated work of the real- and reciprocal-space sums.
 
     Work = pairs x (images within r_c + weighted k-terms within k_c) + Fourier kernels, with the cutoffs of
@@ -327,9 +337,7 @@ def _reciprocal_reach(lattice: np.ndarray, kcut: float) -> np.ndarray:
 
 def _is_monolayer_lattice(lattice: np.ndarray) -> bool:
     scale = np.abs(lattice).max()
-    return bool(
-        np.all(np.abs(lattice[:2, 2]) <= 1e-14 * scale) and np.all(np.abs(lattice[2, :2]) <= 1e-14 * scale)
-    )
+    return bool(np.all(np.abs(lattice[:2, 2]) <= 1e-14 * scale) and np.all(np.abs(lattice[2, :2]) <= 1e-14 * scale))
 
 
 def grand_mobility(
@@ -385,8 +393,17 @@ def _mobility(pos: np.ndarray, lat: np.ndarray | None, monolayer: bool, ewald_pa
     out = np.zeros((m * n, m * n))
     diag = np.concatenate([np.full(3, SELF_TRANSLATION), np.full(3, SELF_ROTATION), np.full(5, SELF_STRESSLET)])
     if lat is None:
-        _k.real_space_sum(pos, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(3, dtype=np.int64), np.inf, 0.0,
-                          _radial_scalar_table(0.0), comps, out)
+        _k.real_space_sum(
+            pos,
+            np.zeros((0, 3)),
+            np.zeros((0, 3)),
+            np.zeros(3, dtype=np.int64),
+            np.inf,
+            0.0,
+            _radial_scalar_table(0.0),
+            comps,
+            out,
+        )
     else:
         volume = float(abs(np.linalg.det(lat)))
         if ewald_parameter is None:
@@ -396,10 +413,12 @@ def _mobility(pos: np.ndarray, lat: np.ndarray | None, monolayer: bool, ewald_pa
             xi = float(ewald_parameter)
         rcut = _real_cutoff(xi, volume, tolerance)
         kcut = _reciprocal_cutoff(xi, volume, tolerance)
-        _k.real_space_sum(pos, lat, np.linalg.inv(lat), _real_reach(lat, rcut), rcut, xi,
-                          _radial_scalar_table(xi), comps, out)
-        kv, mre, mim = _k.reciprocal_terms(reciprocal_lattice(lat), _reciprocal_reach(lat, kcut), kcut, xi,
-                                           volume, comps, monolayer)
+        _k.real_space_sum(
+            pos, lat, np.linalg.inv(lat), _real_reach(lat, rcut), rcut, xi, _radial_scalar_table(xi), comps, out
+        )
+        kv, mre, mim = _k.reciprocal_terms(
+            reciprocal_lattice(lat), _reciprocal_reach(lat, kcut), kcut, xi, volume, comps, monolayer
+        )
         cval, cidx, sval, sidx = _k.split_by_parity(mre, mim, comps)
         _k.reciprocal_sum(pos, kv, cval, cidx, sval, sidx, m, out)
         uf, ot, es = self_continuum(xi)

@@ -144,5 +144,11 @@ def add_lubrication(resistance: np.ndarray, pair_i, pair_j, pair_r, comps: np.nd
     dist = np.linalg.norm(pair_r, axis=1)
     dscal = np.ascontiguousarray(correction_scalars(dist))
     dvec = np.ascontiguousarray(pair_r / dist[:, None])
-    _pk.scatter_pair_corrections(np.asarray(pair_i, dtype=np.int64), np.asarray(pair_j, dtype=np.int64),
-                                 dvec, dscal, np.asarray(comps, dtype=np.int64), resistance)
+    _pk.scatter_pair_corrections(
+        np.asarray(pair_i, dtype=np.int64),
+        np.asarray(pair_j, dtype=np.int64),
+        dvec,
+        dscal,
+        np.asarray(comps, dtype=np.int64),
+        resistance,
+    )

@@ -100,40 +100,90 @@ from ._resistance_recurrences import series_coefficients
 
 #: Names of the scalars, in the order of the table columns.
 SCALAR_NAMES = (
-    "X11A", "X12A", "Y11A", "Y12A", "Y11B", "Y12B", "X11C", "X12C", "Y11C", "Y12C", "X11G",
-    "X12G", "Y11G", "Y12G", "Y11H", "Y12H", "X11M", "X12M", "Y11M", "Y12M", "Z11M", "Z12M",
+    "X11A",
+    "X12A",
+    "Y11A",
+    "Y12A",
+    "Y11B",
+    "Y12B",
+    "X11C",
+    "X12C",
+    "Y11C",
+    "Y12C",
+    "X11G",
+    "X12G",
+    "Y11G",
+    "Y12G",
+    "Y11H",
+    "Y12H",
+    "X11M",
+    "X12M",
+    "Y11M",
+    "Y12M",
+    "Z11M",
+    "Z12M",
 )
 
 #: Parity of each scalar's series in 1/s (0: even powers only, 1: odd powers only).
 SERIES_PARITY = {
-    "X11A": 0, "X12A": 1, "Y11A": 0, "Y12A": 1, "Y11B": 1, "Y12B": 0, "X11C": 0, "X12C": 1,
-    "Y11C": 0, "Y12C": 1, "X11G": 1, "X12G": 0, "Y11G": 1, "Y12G": 0, "Y11H": 0, "Y12H": 1,
-    "X11M": 0, "X12M": 1, "Y11M": 0, "Y12M": 1, "Z11M": 0, "Z12M": 1,
+    "X11A": 0,
+    "X12A": 1,
+    "Y11A": 0,
+    "Y12A": 1,
+    "Y11B": 1,
+    "Y12B": 0,
+    "X11C": 0,
+    "X12C": 1,
+    "Y11C": 0,
+    "Y12C": 1,
+    "X11G": 1,
+    "X12G": 0,
+    "Y11G": 1,
+    "Y12G": 0,
+    "Y11H": 0,
+    "Y12H": 1,
+    "X11M": 0,
+    "X12M": 1,
+    "Y11M": 0,
+    "Y12M": 1,
+    "Z11M": 0,
+    "Z12M": 1,
 }
 
 #: (g1, g2, g3): coefficients of 1/xi, ln(1/xi), xi ln(1/xi) near contact for lambda = 1
 #: (JO Eqs. 3.17, 4.15-4.16, 5.6, 7.10; J92 Eqs. 19b, 27b, 35b, 48b, 64b, 79b; Townsend 2023 Eqs. 10-46,
 #: which correct several published forms; X^C: Townsend Eqs. 26-27, from Jeffery's exact solution).
 NEAR_CONTACT_COEFFICIENTS = {
-    "X11A": (1 / 4, 9 / 40, 3 / 112), "X12A": (-1 / 4, -9 / 40, -3 / 112),
-    "Y11A": (0.0, 1 / 6, 0.0), "Y12A": (0.0, -1 / 6, 0.0),
-    "Y11B": (0.0, -1 / 4, -1 / 8), "Y12B": (0.0, 1 / 4, 1 / 8),
-    "X11C": (0.0, 0.0, -1 / 8), "X12C": (0.0, 0.0, 1 / 8),
-    "Y11C": (0.0, 1 / 5, 47 / 250), "Y12C": (0.0, 1 / 20, 31 / 500),
-    "X11G": (3 / 8, 27 / 80, 117 / 560), "X12G": (-3 / 8, -27 / 80, -117 / 560),
-    "Y11G": (0.0, 1 / 8, 1 / 16), "Y12G": (0.0, -1 / 8, -1 / 16),
-    "Y11H": (0.0, 1 / 40, 137 / 2000), "Y12H": (0.0, 1 / 10, 113 / 2000),
-    "X11M": (3 / 20, 27 / 200, 353 / 2800), "X12M": (3 / 20, 27 / 200, 493 / 2800),
-    "Y11M": (0.0, 3 / 25, 57 / 2500), "Y12M": (0.0, 3 / 100, 333 / 2500),
-    "Z11M": (0.0, 0.0, -3 / 40), "Z12M": (0.0, 0.0, 3 / 40),
+    "X11A": (1 / 4, 9 / 40, 3 / 112),
+    "X12A": (-1 / 4, -9 / 40, -3 / 112),
+    "Y11A": (0.0, 1 / 6, 0.0),
+    "Y12A": (0.0, -1 / 6, 0.0),
+    "Y11B": (0.0, -1 / 4, -1 / 8),
+    "Y12B": (0.0, 1 / 4, 1 / 8),
+    "X11C": (0.0, 0.0, -1 / 8),
+    "X12C": (0.0, 0.0, 1 / 8),
+    "Y11C": (0.0, 1 / 5, 47 / 250),
+    "Y12C": (0.0, 1 / 20, 31 / 500),
+    "X11G": (3 / 8, 27 / 80, 117 / 560),
+    "X12G": (-3 / 8, -27 / 80, -117 / 560),
+    "Y11G": (0.0, 1 / 8, 1 / 16),
+    "Y12G": (0.0, -1 / 8, -1 / 16),
+    "Y11H": (0.0, 1 / 40, 137 / 2000),
+    "Y12H": (0.0, 1 / 10, 113 / 2000),
+    "X11M": (3 / 20, 27 / 200, 353 / 2800),
+    "X12M": (3 / 20, 27 / 200, 493 / 2800),
+    "Y11M": (0.0, 3 / 25, 57 / 2500),
+    "Y12M": (0.0, 3 / 100, 333 / 2500),
+    "Z11M": (0.0, 0.0, -3 / 40),
+    "Z12M": (0.0, 0.0, 3 / 40),
 }
 
-SERIES_ORDER = 200   # highest power of 1/s from the recurrences
-JOIN_S = 2.5         # plain series for s >= JOIN_S, singularity-subtracted series below
-XI_MIN = 1e-6        # table from xi = XI_MIN ...
-S_MAX = 10.0         # ... to s = S_MAX; beyond, the series
-TABLE_NODES = 801    # grid points, uniform in ln(xi)
-FAR_TERMS = 40       # series terms used for s > S_MAX (u = 2/s <= 0.2: truncation < 1e-27)
+SERIES_ORDER = 200  # highest power of 1/s from the recurrences
+JOIN_S = 2.5  # plain series for s >= JOIN_S, singularity-subtracted series below
+XI_MIN = 1e-6  # table from xi = XI_MIN ...
+S_MAX = 10.0  # ... to s = S_MAX; beyond, the series
+TABLE_NODES = 801  # grid points, uniform in ln(xi)
+FAR_TERMS = 40  # series terms used for s > S_MAX (u = 2/s <= 0.2: truncation < 1e-27)
 _TABLE_VERSION = "2"
 
 
@@ -197,10 +247,7 @@ def _singular_closed_form(name: str, xi: np.ndarray) -> np.ndarray:
 @cache
 def _remainder_coefficients() -> dict[str, np.ndarray]:
     """Series coefficients minus those of the singular part (they decay like m^-3)."""
-    return {
-        name: coeffs - _singular_taylor(name, coeffs.size)
-        for name, coeffs in _series_u_coefficients().items()
-    }
+    return {name: coeffs - _singular_taylor(name, coeffs.size) for name, coeffs in _series_u_coefficients().items()}
 
 
 def _horner(coeffs: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -348,8 +395,19 @@ class _Table:
     def evaluate(self, s: np.ndarray) -> np.ndarray:
         """All scalars at the 1-D separations s (validated), as an (len(s), 22) array."""
         out = np.empty((s.size, len(SCALAR_NAMES)))
-        evaluate_table(np.ascontiguousarray(s), self.log_xi_min, self.step, self.spline, self.g1, self.g2,
-                       self.g3, self.contact_constants, self.far_coefficients, S_MAX, out)
+        evaluate_table(
+            np.ascontiguousarray(s),
+            self.log_xi_min,
+            self.step,
+            self.spline,
+            self.g1,
+            self.g2,
+            self.g3,
+            self.contact_constants,
+            self.far_coefficients,
+            S_MAX,
+            out,
+        )
         return out
 
 

@@ -116,7 +116,9 @@ def _inverse_spd(matrix: np.ndarray, what: str) -> np.ndarray:
 
 def _is_planar(pos: np.ndarray, lat: np.ndarray | None) -> bool:
     """Centres in one plane z = const and a lattice (or none) with a_1, a_2 in that plane and a_3 along z."""
-    return bool(np.ptp(pos[:, 2]) <= 1e-12 * max(1.0, np.abs(pos).max()) and (lat is None or _is_monolayer_lattice(lat)))
+    return bool(
+        np.ptp(pos[:, 2]) <= 1e-12 * max(1.0, np.abs(pos).max()) and (lat is None or _is_monolayer_lattice(lat))
+    )
 
 
 def _assemble(pos, lat, reduced: bool, lubrication: bool, timings: dict):
@@ -147,8 +149,10 @@ def resistance_matrix(positions, lattice, lubrication=True, monolayer=False) -> 
     pos = validate_positions(positions)
     lat = validate_lattice(lattice)
     if monolayer and not _is_planar(pos, lat):
-        raise ValueError("the monolayer resistance needs centres in one plane z = const and a lattice with a_1, "
-                         "a_2 in that plane and a_3 along z")
+        raise ValueError(
+            "the monolayer resistance needs centres in one plane z = const and a lattice with a_1, "
+            "a_2 in that plane and a_3 along z"
+        )
     return _assemble(pos, lat, bool(monolayer), bool(lubrication), {})[0]
 
 
@@ -187,11 +191,14 @@ def solve(positions, lattice, forces=None, torques=None, shear_rate=0.0, lubrica
 
     # out-of-plane loads at round-off level (e.g. 1e-19 from a 3-D force evaluation of a planar layer) count as 0
     roundoff = _OUT_OF_PLANE_ROUNDOFF * max(np.abs(f_ext).max(), np.abs(t_ext).max())
-    planar = bool(_is_planar(pos, lat) and np.abs(f_ext[:, 2]).max() <= roundoff
-                  and np.abs(t_ext[:, :2]).max() <= roundoff)
+    planar = bool(
+        _is_planar(pos, lat) and np.abs(f_ext[:, 2]).max() <= roundoff and np.abs(t_ext[:, :2]).max() <= roundoff
+    )
     if monolayer is True and not planar:
-        raise ValueError("the monolayer path needs centres in one plane z = const, a lattice with a_1, a_2 in "
-                         "that plane and a_3 along z, forces without z and torques only about z")
+        raise ValueError(
+            "the monolayer path needs centres in one plane z = const, a lattice with a_1, a_2 in "
+            "that plane and a_3 along z, forces without z and torques only about z"
+        )
     reduced = planar if monolayer is None else bool(monolayer)
 
     timings = {}

@@ -68,9 +68,20 @@ FORMAT_VERSION = 1
 
 #: Names of the scalar observables a run may record (physics.md, "Rheology of the monolayer").
 OBSERVABLE_NAMES: tuple[str, ...] = (
-    "eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER",
-    "chi_T", "chi_H", "chi_ER", "chi_SP", "chi_xF",
-    "energy", "min_gap", "dt", "contact_pushes",
+    "eta_T",
+    "eta_H",
+    "eta_SP",
+    "eta_xF",
+    "eta_ER",
+    "chi_T",
+    "chi_H",
+    "chi_ER",
+    "chi_SP",
+    "chi_xF",
+    "energy",
+    "min_gap",
+    "dt",
+    "contact_pushes",
 )
 
 _POSITION = "particles/all/position"
@@ -103,21 +114,34 @@ def _observable_unit(name: str, shear: bool) -> str:
     return _time_unit(shear)
 
 
-def _create_series(group: h5py.Group, value_shape: tuple[int, ...], chunk_len: int, time_unit: str,
-                   value_unit: str) -> None:
+def _create_series(
+    group: h5py.Group, value_shape: tuple[int, ...], chunk_len: int, time_unit: str, value_unit: str
+) -> None:
     """Create empty resizable step/time/value datasets of one H5MD time-dependent element."""
-    group.create_dataset("step", shape=(0,), maxshape=(None,), chunks=(_SERIES_CHUNK,), dtype=np.int64,
-                         fillvalue=-1)
-    time = group.create_dataset("time", shape=(0,), maxshape=(None,), chunks=(_SERIES_CHUNK,),
-                                dtype=np.float64, fillvalue=np.nan)
+    group.create_dataset("step", shape=(0,), maxshape=(None,), chunks=(_SERIES_CHUNK,), dtype=np.int64, fillvalue=-1)
+    time = group.create_dataset(
+        "time", shape=(0,), maxshape=(None,), chunks=(_SERIES_CHUNK,), dtype=np.float64, fillvalue=np.nan
+    )
     time.attrs["ersim_unit"] = time_unit
-    value = group.create_dataset("value", shape=(0, *value_shape), maxshape=(None, *value_shape),
-                                 chunks=(chunk_len, *value_shape), dtype=np.float64, fillvalue=np.nan)
+    value = group.create_dataset(
+        "value",
+        shape=(0, *value_shape),
+        maxshape=(None, *value_shape),
+        chunks=(chunk_len, *value_shape),
+        dtype=np.float64,
+        fillvalue=np.nan,
+    )
     value.attrs["ersim_unit"] = value_unit
 
 
-def _create_layout(f: h5py.File, config_json: str, n_particles: int, shear: bool, author: str,
-                   observable_names: tuple[str, ...] = OBSERVABLE_NAMES) -> None:
+def _create_layout(
+    f: h5py.File,
+    config_json: str,
+    n_particles: int,
+    shear: bool,
+    author: str,
+    observable_names: tuple[str, ...] = OBSERVABLE_NAMES,
+) -> None:
     """Create every group, dataset and attribute of an empty results file (before SWMR starts)."""
     f.attrs["ersim_format"] = FORMAT_NAME
     f.attrs["ersim_format_version"] = FORMAT_VERSION
@@ -138,8 +162,7 @@ def _create_layout(f: h5py.File, config_json: str, n_particles: int, shear: bool
     _create_series(box.create_group("edges"), (3, 3), _SERIES_CHUNK, time_unit, "a")
     observables = f.create_group("observables")
     for name in observable_names:
-        _create_series(observables.create_group(name), (), _SERIES_CHUNK, time_unit,
-                       _observable_unit(name, shear))
+        _create_series(observables.create_group(name), (), _SERIES_CHUNK, time_unit, _observable_unit(name, shear))
 
     ckpt = f.create_group(_CHECKPOINT)
     for k in (0, 1):
@@ -166,8 +189,16 @@ def _pack_state(state: dict) -> bytes:
         if arr.dtype.kind not in "biufc":
             raise ValueError(f"checkpoint state {key!r} has dtype {arr.dtype}; only numeric arrays and scalars")
         raw = arr.tobytes()
-        entries.append({"key": key, "dtype": arr.dtype.str, "shape": list(arr.shape), "offset": offset,
-                        "nbytes": len(raw), "scalar": bool(is_scalar)})
+        entries.append(
+            {
+                "key": key,
+                "dtype": arr.dtype.str,
+                "shape": list(arr.shape),
+                "offset": offset,
+                "nbytes": len(raw),
+                "scalar": bool(is_scalar),
+            }
+        )
         chunks.append(raw)
         offset += len(raw)
     header = json.dumps(entries).encode()
@@ -177,11 +208,11 @@ def _pack_state(state: dict) -> bytes:
 def _unpack_state(blob: bytes) -> dict:
     """Inverse of :func:`_pack_state`."""
     n_header = int.from_bytes(blob[:8], "little")
-    entries = json.loads(blob[8:8 + n_header].decode())
-    body = memoryview(blob)[8 + n_header:]
+    entries = json.loads(blob[8 : 8 + n_header].decode())
+    body = memoryview(blob)[8 + n_header :]
     state = {}
     for e in entries:
-        arr = np.frombuffer(body[e["offset"]:e["offset"] + e["nbytes"]], dtype=np.dtype(e["dtype"]))
+        arr = np.frombuffer(body[e["offset"] : e["offset"] + e["nbytes"]], dtype=np.dtype(e["dtype"]))
         arr = arr.reshape(e["shape"]).copy()
         state[e["key"]] = arr.item() if e["scalar"] else arr
     return state
@@ -317,8 +348,9 @@ class RunWriter:
 
     # -- construction ------------------------------------------------------------------------------
     @classmethod
-    def create(cls, path, config: SimulationConfig | dict, *, author: str = "ersim",
-               flush_interval: float = 1.0) -> RunWriter:
+    def create(
+        cls, path, config: SimulationConfig | dict, *, author: str = "ersim", flush_interval: float = 1.0
+    ) -> RunWriter:
         """Create a new results file for ``config`` (FileExistsError if ``path`` exists)."""
         if isinstance(config, dict):
             config = SimulationConfig.model_validate(config)
@@ -424,8 +456,11 @@ class RunWriter:
         for name, value in values.items():
             if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise ValueError(f"observable {name!r} must be a real number, got {value!r}")
-        series = {f"/observables/{name}": float(value) for name, value in values.items()
-                  if f"/observables/{name}" in self._groups}
+        series = {
+            f"/observables/{name}": float(value)
+            for name, value in values.items()
+            if f"/observables/{name}" in self._groups
+        }
         for name in series:
             self._check_step(name, step)
         for name, value in series.items():
@@ -459,7 +494,7 @@ class RunWriter:
             }
             for name, data in columns.items():  # value, time, step: the order readers rely on
                 datasets[name].resize(n + k, axis=0)
-                datasets[name].write_direct(data, dest_sel=np.s_[n:n + k])
+                datasets[name].write_direct(data, dest_sel=np.s_[n : n + k])
             entries.clear()
 
     # -- checkpoints -------------------------------------------------------------------------------
@@ -478,7 +513,7 @@ class RunWriter:
         data = ckpt[f"slot_{slot}"]
         if data.shape[0] < len(blob):
             data.resize((len(blob),))
-        data[:len(blob)] = np.frombuffer(blob, dtype=np.uint8)
+        data[: len(blob)] = np.frombuffer(blob, dtype=np.uint8)
         ckpt["slot_meta"][slot] = np.array([step, len(blob), zlib.crc32(blob)], dtype=np.int64)
         ckpt["slot_time"][slot] = time
         self._file.flush()
@@ -559,8 +594,14 @@ def _copy_to_checkpoint(path: Path, tmp: Path) -> None:
         config_json = src["parameters"].attrs["ersim_config"]
         n_particles = int(src[_POSITION]["value"].shape[1])
         with h5py.File(tmp, "x", libver="latest") as dst:
-            _create_layout(dst, config_json, n_particles, bool(json.loads(config_json)["shear"]),
-                           src["h5md/author"].attrs.get("name", "ersim"), held_observables(src))
+            _create_layout(
+                dst,
+                config_json,
+                n_particles,
+                bool(json.loads(config_json)["shear"]),
+                src["h5md/author"].attrs.get("name", "ersim"),
+                held_observables(src),
+            )
             for group in series_groups(src):
                 n = series_length(group)
                 n_keep = int(np.searchsorted(group["step"][:n], keep_through, side="right"))

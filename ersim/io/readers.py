@@ -32,7 +32,17 @@ _EDGES = "particles/all/box/edges"
 
 #: Observables summarised by :func:`rheology_summary` (and ``ersim summary``), in table order.
 SUMMARY_NAMES: tuple[str, ...] = (
-    "eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER", "chi_T", "chi_H", "chi_ER", "chi_SP", "chi_xF", "energy",
+    "eta_T",
+    "eta_H",
+    "eta_SP",
+    "eta_xF",
+    "eta_ER",
+    "chi_T",
+    "chi_H",
+    "chi_ER",
+    "chi_SP",
+    "chi_xF",
+    "energy",
 )
 
 
@@ -149,8 +159,9 @@ def read_trajectory(path, start=None, stop=None, stride=1, max_frames=None) -> d
     keeps at most that many frames, evenly spaced and including the first and last.
     """
     lo, hi, stride = _validate_window(start, stop, stride)
-    if max_frames is not None and (isinstance(max_frames, bool) or not isinstance(max_frames, numbers.Integral)
-                                   or max_frames < 1):
+    if max_frames is not None and (
+        isinstance(max_frames, bool) or not isinstance(max_frames, numbers.Integral) or max_frames < 1
+    ):
         raise ValueError(f"max_frames must be a positive integer or None, got {max_frames!r}")
     with open_results(path) as f:
         pos, edges = f[_POSITION], f[_EDGES]
@@ -161,8 +172,12 @@ def read_trajectory(path, start=None, stop=None, stride=1, max_frames=None) -> d
             idx = idx[np.unique(np.linspace(0, idx.size - 1, max_frames).round().astype(np.int64))]
         if idx.size == 0:
             n_particles = pos["value"].shape[1]
-            return {"step": np.zeros(0, np.int64), "time": np.zeros(0), "box": np.zeros((0, 3, 3)),
-                    "positions": np.zeros((0, n_particles, 3))}
+            return {
+                "step": np.zeros(0, np.int64),
+                "time": np.zeros(0),
+                "box": np.zeros((0, 3, 3)),
+                "positions": np.zeros((0, n_particles, 3)),
+            }
         # h5py reads an increasing index list; a plain slice is faster when the selection is regular.
         steps_between = np.diff(idx)
         if steps_between.size == 0 or np.all(steps_between == steps_between[0]):
@@ -209,8 +224,9 @@ def time_averages(path, transient=None) -> tuple[dict, dict]:
         and ``n_samples`` the largest sample count among the names; averages = {name: BlockAverage} for
         the names with at least two samples in the window, all finite (others are left out).
     """
-    if transient is not None and (isinstance(transient, bool) or not isinstance(transient, numbers.Real)
-                                  or not math.isfinite(transient)):
+    if transient is not None and (
+        isinstance(transient, bool) or not isinstance(transient, numbers.Real) or not math.isfinite(transient)
+    ):
         raise ValueError(f"transient must be a finite real number or None, got {transient!r}")
     if transient is None:
         transient = default_transient(read_config(path)["duration"])
@@ -235,13 +251,12 @@ def rheology_summary(path, transient=None) -> dict:
     which names appear.
     """
     window, averages = time_averages(path, transient)
-    return {"window": window,
-            "values": {name: {"mean": a.mean, "ci95": a.ci95} for name, a in averages.items()}}
+    return {"window": window, "values": {name: {"mean": a.mean, "ci95": a.ci95} for name, a in averages.items()}}
 
 
 __all__ = [
-    "NotAnErsimFileError",
     "SUMMARY_NAMES",
+    "NotAnErsimFileError",
     "open_results",
     "read_config",
     "read_observables",

@@ -10,8 +10,8 @@ from ersim.rheology.stress import (
 )
 
 __all__ = [
-    "BlockAverage",
     "RHEOLOGY_NAMES",
+    "BlockAverage",
     "block_average",
     "blocking_levels",
     "default_transient",

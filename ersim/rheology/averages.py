@@ -67,7 +67,7 @@ def blocking_levels(series) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         counts.append(x.size)
         errors.append(math.sqrt(float(np.var(x)) / (x.size - 1)))
         half = x.size // 2
-        x = 0.5 * (x[0:2 * half:2] + x[1:2 * half:2])
+        x = 0.5 * (x[0 : 2 * half : 2] + x[1 : 2 * half : 2])
         block *= 2
     return np.array(sizes), np.array(counts), np.array(errors)
 
@@ -118,7 +118,8 @@ def block_average(series, confidence: float = 0.95, min_blocks: int = DEFAULT_MI
 
 def default_transient(duration: float) -> float:
     """Start of the averaging window of a run of simulated length ``duration``: min(1, 0.1 duration)."""
-    if isinstance(duration, bool) or not (isinstance(duration, (int, float, np.floating)) and duration >= 0
-                                          and math.isfinite(duration)):
+    if isinstance(duration, bool) or not (
+        isinstance(duration, (int, float, np.floating)) and duration >= 0 and math.isfinite(duration)
+    ):
         raise ValueError(f"duration must be a finite number >= 0, got {duration!r}")
     return min(1.0, 0.1 * float(duration))

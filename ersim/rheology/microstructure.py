@@ -62,7 +62,7 @@ def _fabric(pairs: PairList, n: int) -> dict:
     """:func:`contact_fabric` of the near-contact ``pairs`` among ``n`` spheres."""
     out = {"coordination": 2.0 * pairs.distance.size / n}
     if pairs.distance.size == 0:
-        out.update({name: math.nan for name in FABRIC_NAMES[1:]})
+        out.update(dict.fromkeys(FABRIC_NAMES[1:], math.nan))
         return out
     planar = pairs.r[:, :2] / np.linalg.norm(pairs.r[:, :2], axis=1)[:, None]
     nx, ny = planar[:, 0], planar[:, 1]
@@ -127,8 +127,7 @@ def _clusters(pairs: PairList, positions: np.ndarray, lattice: np.ndarray | None
     }
 
 
-def structure_averages(path, transient: float | None = None, stride: int = 1,
-                       contact_gap: float = CONTACT_GAP) -> dict:
+def structure_averages(path, transient: float | None = None, stride: int = 1, contact_gap: float = CONTACT_GAP) -> dict:
     """Frame averages of :func:`contact_fabric` and :func:`contact_clusters` over the frames at t >= transient.
 
     ``transient`` None: ``default_transient`` of the run's duration (as the rheology averages);

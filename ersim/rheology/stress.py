@@ -85,13 +85,15 @@ def pairwise_virial(positions, forces) -> np.ndarray:
         raise ValueError("positions or forces contain NaN or infinite entries")
     net = f.sum(axis=0)
     if np.linalg.norm(net) > 1e-9 * max(1.0, float(np.abs(f).sum())):
-        raise ValueError(f"forces sum to {net.tolist()}, not zero: the virial of non-pairwise forces depends "
-                         "on the origin")
+        raise ValueError(
+            f"forces sum to {net.tolist()}, not zero: the virial of non-pairwise forces depends on the origin"
+        )
     return -np.einsum("ai,aj->ij", x, f)
 
 
-def monolayer_rheology(stresslets_hydrodynamic, stresslets_interparticle, virial, area_fraction: float,
-                       mason) -> dict[str, float]:
+def monolayer_rheology(
+    stresslets_hydrodynamic, stresslets_interparticle, virial, area_fraction: float, mason
+) -> dict[str, float]:
     """Relative viscosities and first normal stress differences of the monolayer (module docstring).
 
     Args:
@@ -111,8 +113,11 @@ def monolayer_rheology(stresslets_hydrodynamic, stresslets_interparticle, virial
     v = np.asarray(virial, dtype=np.float64)
     if v.shape != (3, 3) or not np.isfinite(v).all():
         raise ValueError(f"virial must be a finite (3, 3) array, got shape {v.shape}")
-    if isinstance(area_fraction, bool) or not isinstance(area_fraction, numbers.Real) or not (
-            0.0 < area_fraction < math.pi / (2.0 * math.sqrt(3.0))):
+    if (
+        isinstance(area_fraction, bool)
+        or not isinstance(area_fraction, numbers.Real)
+        or not (0.0 < area_fraction < math.pi / (2.0 * math.sqrt(3.0)))
+    ):
         raise ValueError(f"area_fraction must lie in (0, 0.9069) (close packing of disks), got {area_fraction!r}")
     n_particles = s_h.shape[0]
     stresslet_factor = 5.0 / 3.0 * area_fraction

@@ -17,8 +17,12 @@ def alive_window(settings: Settings) -> float:
     return 3.0 * max(settings.heartbeat_seconds, settings.poll_seconds)
 
 
-@router.get("/healthz", response_model=Health, responses=problem_responses(503),
-            summary="Database reachable; workers alive (heartbeat within 3 intervals) against those expected")
+@router.get(
+    "/healthz",
+    response_model=Health,
+    responses=problem_responses(503),
+    summary="Database reachable; workers alive (heartbeat within 3 intervals) against those expected",
+)
 def healthz(store: StoreDep, settings: SettingsDep):
     try:
         store.ping()
@@ -32,8 +36,12 @@ def healthz(store: StoreDep, settings: SettingsDep):
     )
 
 
-@router.get("/workers", response_model=WorkerList, responses=problem_responses(503),
-            summary="Live workers on every host: host, pid, current job, last heartbeat, results directory")
+@router.get(
+    "/workers",
+    response_model=WorkerList,
+    responses=problem_responses(503),
+    summary="Live workers on every host: host, pid, current job, last heartbeat, results directory",
+)
 def list_workers(store: StoreDep, settings: SettingsDep):
     window = alive_window(settings)
     try:
@@ -41,8 +49,17 @@ def list_workers(store: StoreDep, settings: SettingsDep):
     except Exception as exc:
         raise ApiError(503, f"database unavailable: {type(exc).__name__}: {exc}") from exc
     return WorkerList(
-        workers=[WorkerPublic(id=r.id, host=r.hostname, pid=r.pid, current_job=r.current_job_id,
-                              last_heartbeat=r.heartbeat_at, started_at=r.started_at, results_dir=r.results_dir)
-                 for r in records],
+        workers=[
+            WorkerPublic(
+                id=r.id,
+                host=r.hostname,
+                pid=r.pid,
+                current_job=r.current_job_id,
+                last_heartbeat=r.heartbeat_at,
+                started_at=r.started_at,
+                results_dir=r.results_dir,
+            )
+            for r in records
+        ],
         alive_within_seconds=window,
     )

@@ -70,16 +70,14 @@ def _parse_submission(raw: bytes, settings: Settings) -> JobCreate:
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ApiError(400, f"request body is not valid JSON: {exc}") from exc
     if not isinstance(body, dict):
-        raise unprocessable([{"field": "body", "loc": ["body"], "msg": "expected a JSON object",
-                              "type": "dict_type"}])
+        raise unprocessable([{"field": "body", "loc": ["body"], "msg": "expected a JSON object", "type": "dict_type"}])
     try:
         if "config" in body:
             submission = JobCreate.model_validate(body)
         else:
             submission = JobCreate(config=SimulationConfig.model_validate(body))
     except ValidationError as exc:
-        raise unprocessable(validation_errors(exc.errors(include_url=False, include_context=False),
-                                              ("body",))) from exc
+        raise unprocessable(validation_errors(exc.errors(include_url=False, include_context=False), ("body",))) from exc
     if submission.max_attempts is None:
         submission = submission.model_copy(update={"max_attempts": settings.max_attempts})
     return submission
@@ -90,14 +88,22 @@ SUBMIT_BODY = {
         "required": True,
         "content": {
             "application/json": {
-                "schema": {"anyOf": [{"$ref": "#/components/schemas/SimulationConfig"},
-                                     {"$ref": "#/components/schemas/JobCreate"}]},
+                "schema": {
+                    "anyOf": [
+                        {"$ref": "#/components/schemas/SimulationConfig"},
+                        {"$ref": "#/components/schemas/JobCreate"},
+                    ]
+                },
                 "examples": {
-                    "config": {"summary": "a bare config",
-                               "value": {"n_particles": 25, "mason": 0.01, "duration": 20}},
-                    "options": {"summary": "a config with options",
-                                "value": {"config": {"n_particles": 25, "mason": 0.01, "duration": 20},
-                                          "priority": 1, "name": "demo"}},
+                    "config": {"summary": "a bare config", "value": {"n_particles": 25, "mason": 0.01, "duration": 20}},
+                    "options": {
+                        "summary": "a config with options",
+                        "value": {
+                            "config": {"n_particles": 25, "mason": 0.01, "duration": 20},
+                            "priority": 1,
+                            "name": "demo",
+                        },
+                    },
                 },
             }
         },
@@ -110,8 +116,10 @@ SUBMIT_BODY = {
     status_code=202,
     response_model=JobPublic,
     openapi_extra=SUBMIT_BODY,
-    responses={200: {"model": JobPublic, "description": "existing job of this Idempotency-Key"},
-               **problem_responses(400, 409, 422)},
+    responses={
+        200: {"model": JobPublic, "description": "existing job of this Idempotency-Key"},
+        **problem_responses(400, 409, 422),
+    },
     summary="Queue a simulation (body: a SimulationConfig, or {config, priority, name, max_attempts})",
 )
 async def submit_job(
@@ -125,8 +133,11 @@ async def submit_job(
     try:
         job, created = await run_in_threadpool(
             store.submit,
-            submission.config, priority=submission.priority, name=submission.name,
-            idempotency_key=idempotency_key, max_attempts=submission.max_attempts,
+            submission.config,
+            priority=submission.priority,
+            name=submission.name,
+            idempotency_key=idempotency_key,
+            max_attempts=submission.max_attempts,
         )
     except IdempotencyConflict as exc:
         raise ApiError(409, str(exc)) from exc
@@ -144,21 +155,29 @@ def list_jobs(
     cursor: Annotated[int | None, Query(ge=1, le=MAX_ID, description="next_cursor of the previous page")] = None,
 ):
     limit = min(limit, settings.max_page_size)
-    jobs = store.list([s.value for s in status] if status else None, limit=limit + 1,
-                      before_id=cursor)
+    jobs = store.list([s.value for s in status] if status else None, limit=limit + 1, before_id=cursor)
     page = jobs[:limit]
     next_cursor = str(page[-1].id) if len(jobs) > limit else None
     return JobList(items=[job_public(job) for job in page], next_cursor=next_cursor)
 
 
-@router.get("/{job_id}", response_model=JobPublic, responses=problem_responses(404),
-            summary="Status, progress, attempts, timings and error of a job")
+@router.get(
+    "/{job_id}",
+    response_model=JobPublic,
+    responses=problem_responses(404),
+    summary="Status, progress, attempts, timings and error of a job",
+)
 def get_job(job_id: JobId, store: StoreDep):
     return job_public(load_job(store, job_id))
 
 
-@router.post("/{job_id}/cancel", status_code=202, response_model=JobPublic, responses=problem_responses(404, 409),
-             summary="Cancel a queued job now, or a running one at its next checkpoint")
+@router.post(
+    "/{job_id}/cancel",
+    status_code=202,
+    response_model=JobPublic,
+    responses=problem_responses(404, 409),
+    summary="Cancel a queued job now, or a running one at its next checkpoint",
+)
 def cancel_job(job_id: JobId, store: StoreDep):
     try:
         return job_public(store.request_cancel(job_id))
@@ -168,8 +187,12 @@ def cancel_job(job_id: JobId, store: StoreDep):
         raise ApiError(409, str(exc)) from exc
 
 
-@router.get("/{job_id}/rheology", response_model=RheologyOut, responses=problem_responses(404, 409, 503),
-            summary="Time-averaged viscosities, normal stress differences and energy with 95% CI")
+@router.get(
+    "/{job_id}/rheology",
+    response_model=RheologyOut,
+    responses=problem_responses(404, 409, 503),
+    summary="Time-averaged viscosities, normal stress differences and energy with 95% CI",
+)
 def get_rheology(
     job_id: JobId,
     store: StoreDep,
@@ -188,15 +211,21 @@ def get_rheology(
         job_id=job.id,
         status=JobStatus(job.status),
         provisional=job.status != JobStatus.completed.value,
-        window=Window(start=finite_or_none(window["start"]), stop=finite_or_none(window["stop"]),
-                      n_samples=int(window["n_samples"])),
+        window=Window(
+            start=finite_or_none(window["start"]),
+            stop=finite_or_none(window["stop"]),
+            n_samples=int(window["n_samples"]),
+        ),
         values=values,
     )
 
 
-@router.get("/{job_id}/structure", response_model=StructureOut, responses=problem_responses(404, 409, 422, 503),
-            summary="Near-contact microstructure averaged over the frames: coordination, fabric, clusters, "
-                    "percolation")
+@router.get(
+    "/{job_id}/structure",
+    response_model=StructureOut,
+    responses=problem_responses(404, 409, 422, 503),
+    summary="Near-contact microstructure averaged over the frames: coordination, fabric, clusters, percolation",
+)
 def get_structure(
     job_id: JobId,
     store: StoreDep,
@@ -206,8 +235,15 @@ def get_structure(
     stride: StrideQuery = 1,
 ):
     job = load_job(store, job_id)
-    structure = results.read(job, settings.data_dir, "structure_averages", module="ersim.rheology.microstructure",
-                             transient=transient, stride=stride, contact_gap=contact_gap)
+    structure = results.read(
+        job,
+        settings.data_dir,
+        "structure_averages",
+        module="ersim.rheology.microstructure",
+        transient=transient,
+        stride=stride,
+        contact_gap=contact_gap,
+    )
     return StructureOut(
         job_id=job.id,
         status=JobStatus(job.status),
@@ -220,12 +256,24 @@ def get_structure(
 
 def _check_window(start: float | None, stop: float | None) -> None:
     if start is not None and stop is not None and stop < start:
-        raise unprocessable([{"field": "query.stop", "loc": ["query", "stop"],
-                              "msg": f"stop ({stop}) is before start ({start})", "type": "value_error"}])
+        raise unprocessable(
+            [
+                {
+                    "field": "query.stop",
+                    "loc": ["query", "stop"],
+                    "msg": f"stop ({stop}) is before start ({start})",
+                    "type": "value_error",
+                }
+            ]
+        )
 
 
-@router.get("/{job_id}/observables", response_model=ObservablesOut, responses=problem_responses(404, 409, 422, 503),
-            summary="Time series of observables in [start, stop)")
+@router.get(
+    "/{job_id}/observables",
+    response_model=ObservablesOut,
+    responses=problem_responses(404, 409, 422, 503),
+    summary="Time series of observables in [start, stop)",
+)
 def get_observables(
     job_id: JobId,
     store: StoreDep,
@@ -238,29 +286,58 @@ def get_observables(
     wanted = [name.strip() for name in names.split(",") if name.strip()] if names else list(OBSERVABLE_NAMES)
     unknown = [name for name in wanted if name not in OBSERVABLE_NAMES]
     if unknown or not wanted:
-        raise unprocessable([{"field": "query.names", "loc": ["query", "names"],
-                              "msg": f"unknown observable(s) {unknown}; known: {', '.join(OBSERVABLE_NAMES)}",
-                              "type": "value_error"}])
+        raise unprocessable(
+            [
+                {
+                    "field": "query.names",
+                    "loc": ["query", "names"],
+                    "msg": f"unknown observable(s) {unknown}; known: {', '.join(OBSERVABLE_NAMES)}",
+                    "type": "value_error",
+                }
+            ]
+        )
     _check_window(start, stop)
     job = load_job(store, job_id)
     # without names: every series the file holds (a file of an older layout lacks chi_SP and chi_xF)
-    data = results.read(job, settings.data_dir, "read_observables", names=wanted if names else None, start=start,
-                        stop=stop, stride=stride)
+    data = results.read(
+        job,
+        settings.data_dir,
+        "read_observables",
+        names=wanted if names else None,
+        start=start,
+        stop=stop,
+        stride=stride,
+    )
     total = sum(len(series["value"]) for series in data.values())
     if total > settings.max_series_points:
-        raise unprocessable([{"field": "query.stride", "loc": ["query", "stride"],
-                              "msg": f"{total} points exceed the limit of {settings.max_series_points}; "
-                                     "use a larger stride or a narrower [start, stop)", "type": "value_error"}])
+        raise unprocessable(
+            [
+                {
+                    "field": "query.stride",
+                    "loc": ["query", "stride"],
+                    "msg": f"{total} points exceed the limit of {settings.max_series_points}; "
+                    "use a larger stride or a narrower [start, stop)",
+                    "type": "value_error",
+                }
+            ]
+        )
     series = {
-        name: Series(step=[int(s) for s in item["step"]], time=[float(t) for t in item["time"]],
-                     value=[finite_or_none(v) for v in item["value"]])
+        name: Series(
+            step=[int(s) for s in item["step"]],
+            time=[float(t) for t in item["time"]],
+            value=[finite_or_none(v) for v in item["value"]],
+        )
         for name, item in data.items()
     }
     return ObservablesOut(job_id=job.id, status=JobStatus(job.status), series=series)
 
 
-@router.get("/{job_id}/trajectory", response_model=TrajectoryOut, responses=problem_responses(404, 409, 422, 503),
-            summary="Frames (time, box, positions) in [start, stop); beyond max_frames, evenly subsampled")
+@router.get(
+    "/{job_id}/trajectory",
+    response_model=TrajectoryOut,
+    responses=problem_responses(404, 409, 422, 503),
+    summary="Frames (time, box, positions) in [start, stop); beyond max_frames, evenly subsampled",
+)
 def get_trajectory(
     job_id: JobId,
     store: StoreDep,
@@ -273,8 +350,7 @@ def get_trajectory(
     _check_window(start, stop)
     job = load_job(store, job_id)
     n_particles = int(job.config["n_particles"])
-    limit = min(max_frames, settings.max_trajectory_frames,
-                max(1, settings.max_trajectory_values // (3 * n_particles)))
+    limit = min(max_frames, settings.max_trajectory_frames, max(1, settings.max_trajectory_values // (3 * n_particles)))
     read = dict(start=start, stop=stop, stride=stride)
     data = results.read(job, settings.data_dir, "read_trajectory", max_frames=limit + 1, **read)
     subsampled = len(data["time"]) > limit
@@ -287,15 +363,22 @@ def get_trajectory(
     return TrajectoryOut(job_id=job.id, status=JobStatus(job.status), frames=frames, subsampled=subsampled)
 
 
-@router.get("/{job_id}/result.h5", response_class=FileResponse,
-            responses={200: {"content": {"application/x-hdf5": {}}, "description": "the H5MD results file"},
-                       **problem_responses(404, 409)},
-            summary="Download the job's HDF5 (H5MD) file once the job has stopped running")
+@router.get(
+    "/{job_id}/result.h5",
+    response_class=FileResponse,
+    responses={
+        200: {"content": {"application/x-hdf5": {}}, "description": "the H5MD results file"},
+        **problem_responses(404, 409),
+    },
+    summary="Download the job's HDF5 (H5MD) file once the job has stopped running",
+)
 def download_result(job_id: JobId, store: StoreDep, settings: SettingsDep):
     job = load_job(store, job_id)
     if job.status == JobStatus.running.value:
-        raise ApiError(409, f"job {job.id} is running; download its file when it has stopped, "
-                            "or read /observables and /trajectory meanwhile")
+        raise ApiError(
+            409,
+            f"job {job.id} is running; download its file when it has stopped, "
+            "or read /observables and /trajectory meanwhile",
+        )
     path = results.existing_file(job, settings.data_dir)
     return FileResponse(path, media_type="application/x-hdf5", filename=f"job-{job.id}.h5")
-

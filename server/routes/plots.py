@@ -30,8 +30,10 @@ DPI = 100
 PAPER_NAMES = {"flow_curve": ("eta_T", "eta_H", "eta_SP", "eta_xF"), "normal_stress": ("chi_T", "chi_H", "chi_ER")}
 
 Format = Literal["png", "svg"]
-WidthQuery = Annotated[int | None, Query(ge=200, le=3000, description="image width [px] (SVG: [pt] x 0.72); "
-                                                                       "height keeps the figure's aspect")]
+WidthQuery = Annotated[
+    int | None,
+    Query(ge=200, le=3000, description="image width [px] (SVG: [pt] x 0.72); height keeps the figure's aspect"),
+]
 IMAGE_RESPONSES = {200: {"content": {"image/png": {}, "image/svg+xml": {}}, "description": "the figure"}}
 
 # pyplot's figure registry and mathtext are not thread-safe; endpoints run in a thread pool.
@@ -76,8 +78,9 @@ def _job_figure(job: Job, settings, build_from_path, fmt: str, width: int | None
     try:
         return render(lambda: build_from_path(path), fmt, width)
     except (OSError, KeyError) as exc:
-        raise ApiError(503, f"results file of job {job.id} is not readable right now ({exc}); retry",
-                       headers={"Retry-After": "1"}) from exc
+        raise ApiError(
+            503, f"results file of job {job.id} is not readable right now ({exc}); retry", headers={"Retry-After": "1"}
+        ) from exc
     except ValueError as exc:
         raise ApiError(409, f"job {job.id}: {exc}") from exc
 
@@ -87,7 +90,7 @@ def _job_figure(job: Job, settings, build_from_path, fmt: str, width: int | None
     response_class=Response,
     responses={**IMAGE_RESPONSES, **problem_responses(404, 409, 422, 503)},
     summary="A figure of the job: viscosity traces (paper Figs. 7-9), energy (Fig. 14) or a snapshot "
-            "(Figs. 4, 10-13) at the stored frame nearest ?time= (default: the last)",
+    "(Figs. 4, 10-13) at the stored frame nearest ?time= (default: the last)",
 )
 def job_plot(
     job_id: JobId,
@@ -101,11 +104,22 @@ def job_plot(
     from ersim import plots
 
     if time is not None and kind != "snapshot":
-        raise unprocessable([{"field": "query.time", "loc": ["query", "time"],
-                              "msg": f"time applies to the snapshot only, not to {kind}", "type": "value_error"}])
+        raise unprocessable(
+            [
+                {
+                    "field": "query.time",
+                    "loc": ["query", "time"],
+                    "msg": f"time applies to the snapshot only, not to {kind}",
+                    "type": "value_error",
+                }
+            ]
+        )
     job = load_job(store, job_id)
-    build = {"viscosity": plots.viscosity_traces, "energy": plots.energy_trace,
-             "snapshot": lambda path: plots.snapshot(path, time)}[kind]
+    build = {
+        "viscosity": plots.viscosity_traces,
+        "energy": plots.energy_trace,
+        "snapshot": lambda path: plots.snapshot(path, time),
+    }[kind]
     data = _job_figure(job, settings, build, fmt, width)
     return _image(data, fmt, finished=job.finished_at is not None)
 
@@ -139,11 +153,18 @@ def paper_points(base_config: dict, near_field: bool, names=PAPER_NAMES["flow_cu
     if not same_system:
         return None
     points = [
-        {"mason": case.mason, **{name: {"mean": case.paper[name][0], "ci95": case.paper[name][1]}
-                                 for name in names if name in case.paper}}
+        {
+            "mason": case.mason,
+            **{
+                name: {"mean": case.paper[name][0], "ci95": case.paper[name][1]} for name in names if name in case.paper
+            },
+        }
         for case in paper_cases()
-        if case.n == int(base_config.get("n_particles", 0)) and case.cell == cell
-        and case.near_field == near_field and math.isfinite(case.mason) and any(n in case.paper for n in names)
+        if case.n == int(base_config.get("n_particles", 0))
+        and case.cell == cell
+        and case.near_field == near_field
+        and math.isfinite(case.mason)
+        and any(n in case.paper for n in names)
     ]
     return points or None
 
@@ -174,7 +195,7 @@ def sweep_points(sweep: Sweep, data_dir, near_field: bool) -> list[dict]:
     response_class=Response,
     responses={**IMAGE_RESPONSES, **problem_responses(404, 422)},
     summary="The sweep's flow curve (viscosities vs Ma with 95% CI and tau = eta_T Ma with the Bingham fit, "
-            "paper Figs. 5-6) or normal stresses (Fig. 15), with Table II overlaid for the paper's cases",
+    "paper Figs. 5-6) or normal stresses (Fig. 15), with Table II overlaid for the paper's cases",
 )
 def sweep_plot(
     sweep_id: Annotated[int, Path(ge=1, le=MAX_ID, description="sweep id")],
@@ -182,8 +203,10 @@ def sweep_plot(
     fmt: Format,
     store: StoreDep,
     settings: SettingsDep,
-    near_field: Annotated[bool | None, Query(description="which jobs of a near_field=both sweep "
-                                                          "(default: false where the sweep has such jobs)")] = None,
+    near_field: Annotated[
+        bool | None,
+        Query(description="which jobs of a near_field=both sweep (default: false where the sweep has such jobs)"),
+    ] = None,
     paper: Annotated[bool, Query(description="overlay the paper's Table II when the sweep matches its case")] = True,
     width: WidthQuery = None,
 ):
@@ -194,9 +217,16 @@ def sweep_plot(
     if near_field is None:
         near_field = min(settings_in_sweep)
     elif near_field not in settings_in_sweep:
-        raise unprocessable([{"field": "query.near_field", "loc": ["query", "near_field"],
-                              "msg": f"sweep {sweep.id} has no jobs with near_field={str(near_field).lower()}",
-                              "type": "value_error"}])
+        raise unprocessable(
+            [
+                {
+                    "field": "query.near_field",
+                    "loc": ["query", "near_field"],
+                    "msg": f"sweep {sweep.id} has no jobs with near_field={str(near_field).lower()}",
+                    "type": "value_error",
+                }
+            ]
+        )
     points = sweep_points(sweep, settings.data_dir, near_field)
     overlay = paper_points(sweep.base_config, near_field, PAPER_NAMES[kind]) if paper else None
     draw = plots.flow_curve if kind == "flow_curve" else plots.normal_stress_curve

@@ -13,6 +13,17 @@ from server.store.queue import (
 )
 
 __all__ = [
-    "Base", "ClaimedJob", "IdempotencyConflict", "InvalidTransition", "Job", "JobNotFound", "JobStatus",
-    "JobStore", "LeaseState", "Sweep", "WorkerRecord", "make_engine", "resolve_result_path",
+    "Base",
+    "ClaimedJob",
+    "IdempotencyConflict",
+    "InvalidTransition",
+    "Job",
+    "JobNotFound",
+    "JobStatus",
+    "JobStore",
+    "LeaseState",
+    "Sweep",
+    "WorkerRecord",
+    "make_engine",
+    "resolve_result_path",
 ]

@@ -70,7 +70,7 @@ class Sweep(Base):
     base_config: Mapped[dict] = mapped_column(JSON, nullable=False)
     created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime, nullable=False, default=utcnow)
 
-    jobs: Mapped[list["Job"]] = relationship(back_populates="sweep", order_by="Job.id")
+    jobs: Mapped[list[Job]] = relationship(back_populates="sweep", order_by="Job.id")
 
 
 class Job(Base):

@@ -128,9 +128,7 @@ class JobStore:
     @staticmethod
     def _check_idempotent(job: Job, config_hash: str) -> Job:
         if job.config_hash != config_hash:
-            raise IdempotencyConflict(
-                f"Idempotency-Key already used for job {job.id} with a different config"
-            )
+            raise IdempotencyConflict(f"Idempotency-Key already used for job {job.id} with a different config")
         return job
 
     def _by_idempotency_key(self, key: str) -> Job | None:
@@ -234,8 +232,7 @@ class JobStore:
             conn.execute(
                 update(Job)
                 .where(unlocked(expired & Job.cancel_requested))
-                .values(status=JobStatus.cancelled.value, finished_at=now,
-                        lost_leases=Job.lost_leases + 1, **no_lease)
+                .values(status=JobStatus.cancelled.value, finished_at=now, lost_leases=Job.lost_leases + 1, **no_lease)
             )
             conn.execute(
                 update(Job)
@@ -249,10 +246,7 @@ class JobStore:
                 )
             )
             candidate = lock_claim_candidate(
-                select(Job.id)
-                .where(or_(Job.status == QUEUED, expired))
-                .order_by(Job.priority.desc(), Job.id)
-                .limit(1),
+                select(Job.id).where(or_(Job.status == QUEUED, expired)).order_by(Job.priority.desc(), Job.id).limit(1),
                 self.engine,
             ).scalar_subquery()
             token = secrets.token_hex(16)
@@ -274,8 +268,12 @@ class JobStore:
         if row is None:
             return None
         return ClaimedJob(
-            id=row.id, lease_token=token, config=row.config, result_path=row.result_path,
-            attempts=row.attempts, reclaimed=row.lost_leases > 0,
+            id=row.id,
+            lease_token=token,
+            config=row.config,
+            result_path=row.result_path,
+            attempts=row.attempts,
+            reclaimed=row.lost_leases > 0,
         )
 
     def _fenced(self, job_id: int, token: str):
@@ -292,8 +290,9 @@ class JobStore:
         fraction: float | None = None,
     ) -> LeaseState:
         """Renew the lease (and record progress when given); tells the worker whether to go on."""
-        values: dict = dict(heartbeat_at=database_now(self.engine),
-                            lease_expires_at=database_now(self.engine, lease_seconds))
+        values: dict = dict(
+            heartbeat_at=database_now(self.engine), lease_expires_at=database_now(self.engine, lease_seconds)
+        )
         if step is not None:
             values.update(progress_step=step, progress_time=time, progress_fraction=fraction)
         with self.engine.begin() as conn:
@@ -308,9 +307,7 @@ class JobStore:
         """End the lease with ``values``; ``lease_owner`` stays as the record of the last worker.
         ``requeues``: the job may go back to the queue, so idle workers are woken."""
         with self.engine.begin() as conn:
-            result = conn.execute(
-                self._fenced(job_id, token).values(lease_token=None, lease_expires_at=None, **values)
-            )
+            result = conn.execute(self._fenced(job_id, token).values(lease_token=None, lease_expires_at=None, **values))
             if requeues and result.rowcount == 1:
                 notify_jobs_available(conn)
         return result.rowcount == 1
@@ -318,8 +315,12 @@ class JobStore:
     def complete(self, job_id: int, token: str) -> bool:
         """Mark the job completed; False when the lease was lost (another worker owns it now)."""
         return self._finish(
-            job_id, token, status=JobStatus.completed.value, finished_at=database_now(self.engine),
-            progress_fraction=1.0, error=None,
+            job_id,
+            token,
+            status=JobStatus.completed.value,
+            finished_at=database_now(self.engine),
+            progress_fraction=1.0,
+            error=None,
         )
 
     def mark_cancelled(self, job_id: int, token: str) -> bool:
@@ -345,16 +346,26 @@ class JobStore:
 
     # -- workers ---------------------------------------------------------------------------------
 
-    def register_worker(self, worker_id: str, hostname: str, pid: int, results_dir: str | None = None,
-                        forget_after_seconds: float = 3600.0) -> None:
+    def register_worker(
+        self,
+        worker_id: str,
+        hostname: str,
+        pid: int,
+        results_dir: str | None = None,
+        forget_after_seconds: float = 3600.0,
+    ) -> None:
         """Record a starting worker; rows of workers silent for ``forget_after_seconds`` are dropped."""
         now = database_now(self.engine)
         with self.engine.begin() as conn:
-            conn.execute(delete(WorkerRecord).where(
-                WorkerRecord.heartbeat_at < database_now(self.engine, -forget_after_seconds)))
+            conn.execute(
+                delete(WorkerRecord).where(WorkerRecord.heartbeat_at < database_now(self.engine, -forget_after_seconds))
+            )
             conn.execute(delete(WorkerRecord).where(WorkerRecord.id == worker_id))
-            conn.execute(insert(WorkerRecord).values(id=worker_id, hostname=hostname, pid=pid,
-                                                     results_dir=results_dir, started_at=now, heartbeat_at=now))
+            conn.execute(
+                insert(WorkerRecord).values(
+                    id=worker_id, hostname=hostname, pid=pid, results_dir=results_dir, started_at=now, heartbeat_at=now
+                )
+            )
 
     def worker_heartbeat(self, worker_id: str, current_job_id: int | None) -> None:
         """Record that the worker is alive and which job it runs (None: idle)."""
@@ -373,9 +384,13 @@ class JobStore:
         """Workers whose last heartbeat is more recent than ``within_seconds``."""
         since = database_now(self.engine, -within_seconds)
         with Session(self._reader, expire_on_commit=False) as session:
-            return list(session.scalars(
-                select(WorkerRecord).where(WorkerRecord.heartbeat_at >= since)
-                .order_by(WorkerRecord.hostname, WorkerRecord.started_at)))
+            return list(
+                session.scalars(
+                    select(WorkerRecord)
+                    .where(WorkerRecord.heartbeat_at >= since)
+                    .order_by(WorkerRecord.hostname, WorkerRecord.started_at)
+                )
+            )
 
     def ping(self) -> None:
         """Raise if the database cannot be read."""
@@ -389,6 +404,13 @@ def resolve_result_path(results_dir: Path, result_path: str) -> Path:
 
 
 __all__ = [
-    "ClaimedJob", "IdempotencyConflict", "InvalidTransition", "JobNotFound", "JobStore", "LeaseState",
-    "TERMINAL_STATUSES", "resolve_result_path", "result_path_for",
+    "TERMINAL_STATUSES",
+    "ClaimedJob",
+    "IdempotencyConflict",
+    "InvalidTransition",
+    "JobNotFound",
+    "JobStore",
+    "LeaseState",
+    "resolve_result_path",
+    "result_path_for",
 ]

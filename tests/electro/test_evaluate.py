@@ -205,8 +205,15 @@ def _standin(s, eps_ratio):
 
 def _evaluate_standin(pos, lattice, near_field=True, alpha=None):
     return evaluate_module._evaluate(
-        pos, lattice, 4.0, (0, 1, 0), near_field, allow_unpolarised=False, ewald_accuracy=1e-10,
-        ewald_alpha=alpha, correction=_standin,
+        pos,
+        lattice,
+        4.0,
+        (0, 1, 0),
+        near_field,
+        allow_unpolarised=False,
+        ewald_accuracy=1e-10,
+        ewald_alpha=alpha,
+        correction=_standin,
     )
 
 
@@ -226,8 +233,9 @@ def test_near_field_machinery_with_standin():
         np.testing.assert_allclose(near.dipoles - far.dipoles, [delta, delta], atol=1e-14)
     for s in (s_off, s_off + 0.5):
         pos = np.array([[0.0, 0.0, 0.0], s * d])
-        np.testing.assert_allclose(_evaluate_standin(pos, None).dipoles, evaluate(pos, None, 4.0, e, False).dipoles,
-                                   atol=0)
+        np.testing.assert_allclose(
+            _evaluate_standin(pos, None).dipoles, evaluate(pos, None, 4.0, e, False).dipoles, atol=0
+        )
     h = 1e-5
     for s in (s_on + 0.3, s_on + 1.1, s_off - 0.2):
         pos = np.array([[0.0, 0.0, 0.0], s * d])
@@ -256,7 +264,9 @@ def test_near_field_standin_periodic_self_images_and_forces():
         plus, minus = pos.copy(), pos.copy()
         plus[a, i] += h
         minus[a, i] -= h
-        dw = _evaluate_standin(plus, lattice, alpha=alpha).energy - _evaluate_standin(minus, lattice, alpha=alpha).energy
+        dw = (
+            _evaluate_standin(plus, lattice, alpha=alpha).energy - _evaluate_standin(minus, lattice, alpha=alpha).energy
+        )
         assert res.forces[a, i] == pytest.approx(-dw / (2 * h) / 1.5, rel=1e-6, abs=1e-9)
 
 
@@ -359,8 +369,9 @@ def test_pair_search_matches_geometry(config):
 def test_forces_near_contact_many_body():
     """Four spheres, one pair at gap 0.01, eps_p/eps = 10: forces = -dW/dx with the exact near field
     (central differences h = 1e-6, 1e-7 of max |F|; measured 2e-10 at eps 40)."""
-    pos = np.array([[0.0, 0.0, 0.0], [0.3, 2.01 * math.cos(math.asin(0.3 / 2.01)), 0.0], [2.2, 0.5, -0.3],
-                    [-1.0, 4.2, 1.5]])
+    pos = np.array(
+        [[0.0, 0.0, 0.0], [0.3, 2.01 * math.cos(math.asin(0.3 / 2.01)), 0.0], [2.2, 0.5, -0.3], [-1.0, 4.2, 1.5]]
+    )
     assert np.linalg.norm(pos[1] - pos[0]) == pytest.approx(2.01, rel=1e-12)
     eps_ratio, h = 10.0, 1e-6
     res = evaluate(pos, None, eps_ratio, FIELD_3D, True)
@@ -415,8 +426,7 @@ def test_chains_energy_and_lateral_attraction_match_direct_lattice_sums():
     one = evaluate(chain, lattice, 4.0, (0, 1, 0), near_field=False)
     assert one.energy / m == pytest.approx(_chain_energy_direct(beta, spacing), rel=1e-10)
     for rho in (np.sqrt(3.0) * spacing / 2, 2.5):  # touching hexagonal stagger, then apart
-        res = evaluate(np.vstack([chain, chain + [rho, spacing / 2, 0.0]]), lattice, 4.0, (0, 1, 0),
-                       near_field=False)
+        res = evaluate(np.vstack([chain, chain + [rho, spacing / 2, 0.0]]), lattice, 4.0, (0, 1, 0), near_field=False)
         assert res.energy / (2 * m) == pytest.approx(_chain_energy_direct(beta, spacing, rho), rel=1e-10)
         h = 1e-5
         slope = (_chain_energy_direct(beta, spacing, rho + h) - _chain_energy_direct(beta, spacing, rho - h)) / (2 * h)

@@ -146,7 +146,9 @@ def test_default_accuracy_against_tight_reference():
     assert np.abs(default - tight).max() < 1e-10 * np.abs(tight).max()
     dip = np.random.default_rng(1).normal(size=(12, 3))
     pf, vir = ewald.far_field_forces(pos, lattice, dip)
-    pf_t, vir_t = ewald.far_field_forces(pos, lattice, dip, ewald.ewald_parameters(lattice, 12, 1e-15, alpha=1.3 * p.alpha))
+    pf_t, vir_t = ewald.far_field_forces(
+        pos, lattice, dip, ewald.ewald_parameters(lattice, 12, 1e-15, alpha=1.3 * p.alpha)
+    )
     assert np.abs(pf - pf_t).max() < 1e-9 * np.abs(pf_t).max()
     assert np.abs(vir - vir_t).max() < 1e-9 * np.abs(vir_t).max()
 

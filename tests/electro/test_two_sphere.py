@@ -39,10 +39,14 @@ def test_far_field_is_point_dipoles_with_mutual_induction(eps_ratio, s):
     assert np.allclose(dipoles_par[:, 2], p_par, rtol=1e-14)
     assert np.allclose(dipoles_perp[:, 0], p_perp, rtol=1e-14)
     h = 1e-5
-    fd_par = (point_dipole_pair(s + h, eps_ratio, np.array([0, 0, 1.0]))[0, 2]
-              - point_dipole_pair(s - h, eps_ratio, np.array([0, 0, 1.0]))[0, 2]) / (2 * h)
-    fd_perp = (point_dipole_pair(s + h, eps_ratio, np.array([1.0, 0, 0]))[0, 0]
-               - point_dipole_pair(s - h, eps_ratio, np.array([1.0, 0, 0]))[0, 0]) / (2 * h)
+    fd_par = (
+        point_dipole_pair(s + h, eps_ratio, np.array([0, 0, 1.0]))[0, 2]
+        - point_dipole_pair(s - h, eps_ratio, np.array([0, 0, 1.0]))[0, 2]
+    ) / (2 * h)
+    fd_perp = (
+        point_dipole_pair(s + h, eps_ratio, np.array([1.0, 0, 0]))[0, 0]
+        - point_dipole_pair(s - h, eps_ratio, np.array([1.0, 0, 0]))[0, 0]
+    ) / (2 * h)
     assert dp_par == pytest.approx(fd_par, rel=1e-8)
     assert dp_perp == pytest.approx(fd_perp, rel=1e-8)
 
@@ -130,8 +134,12 @@ def test_response_goes_to_far_field_at_large_separation():
     assert np.allclose((exact[0] - far[0]) * s**8, 9 * beta * alpha_2, rtol=2e-2)
     assert np.allclose((exact[1] - far[1]) * s**8, 3 * beta * alpha_2, rtol=2e-2)
     beyond = ts._table(eps_ratio).s_end + np.array([1e-9, 1.0, 1e3])
-    assert np.allclose(np.array(ts.pair_dipole_response(beyond, eps_ratio)),
-                       np.array(ts.pair_dipole_response_far_field(beyond, eps_ratio)), rtol=1e-13, atol=0)
+    assert np.allclose(
+        np.array(ts.pair_dipole_response(beyond, eps_ratio)),
+        np.array(ts.pair_dipole_response_far_field(beyond, eps_ratio)),
+        rtol=1e-13,
+        atol=0,
+    )
 
 
 def test_shapes_and_scalars():
@@ -199,7 +207,7 @@ def multipole_field(points: np.ndarray, centre: np.ndarray, coeffs: np.ndarray, 
     else:
         y, y_th, y_over_sin = sin_th * dp[1:], n * (n + 1) * p[1:] - x * dp[1:], dp[1:]
     if regular:
-        radial, radial_dr = r ** n, n * r ** (n - 1)
+        radial, radial_dr = r**n, n * r ** (n - 1)
     else:
         radial, radial_dr = r ** -(n + 1.0), -(n + 1) * r ** -(n + 2.0)
     c = coeffs[:, None]
@@ -279,7 +287,9 @@ def test_maxwell_stress_force_equals_energy_derivative(eps_ratio, s):
     f_par, f_perp, f_r = ts.force_functions_from_response(s, eps_ratio, p_par, p_perp, dp_par, dp_perp)
     unit = 12 * np.pi * beta**2 / s**4
     # line of centres e_r = +e_z; th = tilt; e_th = -e_x (direction of increasing angle from the field)
-    expected = unit * np.array([-f_r * np.sin(2 * tilt), 0.0, 2 * f_par * np.cos(tilt) ** 2 - f_perp * np.sin(tilt) ** 2])
+    expected = unit * np.array(
+        [-f_r * np.sin(2 * tilt), 0.0, 2 * f_par * np.cos(tilt) ** 2 - f_perp * np.sin(tilt) ** 2]
+    )
     assert np.allclose(force_stress, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
 
 

@@ -77,9 +77,18 @@ def test_far_field_pair_scalars_leading_far_field_terms():
     s = 40.0
     got = dict(zip(SCALAR_NAMES, pr.far_field_pair_scalars(s)[0]))
     leading = {
-        "X12A": -3 / (2 * s), "Y12A": -3 / (4 * s), "Y12B": 3 / (2 * s**2), "X12C": -1 / s**3,
-        "Y12C": 1 / (2 * s**3), "X11G": 45 / (8 * s**3), "X12G": -15 / (4 * s**2), "Y12G": -2 / s**4,
-        "Y12H": 5 / (4 * s**3), "X12M": 5 / s**3, "Y12M": -5 / (2 * s**3), "Z12M": -2 / s**5,
+        "X12A": -3 / (2 * s),
+        "Y12A": -3 / (4 * s),
+        "Y12B": 3 / (2 * s**2),
+        "X12C": -1 / s**3,
+        "Y12C": 1 / (2 * s**3),
+        "X11G": 45 / (8 * s**3),
+        "X12G": -15 / (4 * s**2),
+        "Y12G": -2 / s**4,
+        "Y12H": 5 / (4 * s**3),
+        "X12M": 5 / s**3,
+        "Y12M": -5 / (2 * s**3),
+        "Z12M": -2 / s**5,
         "Y11B": -9 / (8 * s**3),
     }
     for name, value in leading.items():

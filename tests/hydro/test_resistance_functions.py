@@ -70,9 +70,11 @@ def _bispherical_axisymmetric(s: float) -> tuple[float, float]:
     weight = n * (n + 1.0) / ((2.0 * n - 1.0) * (2.0 * n + 3.0))
     sh, sh2 = math.sinh(alpha), math.sinh(2.0 * alpha)
     same = 1.0 - (4.0 * np.sinh((n + 0.5) * alpha) ** 2 - (2.0 * n + 1.0) ** 2 * sh**2) / (
-        2.0 * np.sinh((2.0 * n + 1.0) * alpha) + (2.0 * n + 1.0) * sh2)
+        2.0 * np.sinh((2.0 * n + 1.0) * alpha) + (2.0 * n + 1.0) * sh2
+    )
     opposite = (4.0 * np.cosh((n + 0.5) * alpha) ** 2 + (2.0 * n + 1.0) ** 2 * sh**2) / (
-        2.0 * np.sinh((2.0 * n + 1.0) * alpha) - (2.0 * n + 1.0) * sh2) - 1.0
+        2.0 * np.sinh((2.0 * n + 1.0) * alpha) - (2.0 * n + 1.0) * sh2
+    ) - 1.0
     prefactor = 4.0 / 3.0 * sh
     return prefactor * float(np.sum(weight * same)), prefactor * float(np.sum(weight * opposite))
 
@@ -133,7 +135,9 @@ def test_csv_near_contact_forms(csv_reference):
         assert abs(full[name] - ref[name][0]) <= 1e-3 * abs(ref[name][0]) + 1e-4, name
 
 
-@pytest.mark.parametrize("s", [2.0 + 2e-6, 2.0 + 1e-5, 2.0001, 2.001, 2.005, 2.02, 2.05, 2.1, 2.2, 2.45, 2.55, 3.0, 5.0, 9.9, 10.1, 30.0])
+@pytest.mark.parametrize(
+    "s", [2.0 + 2e-6, 2.0 + 1e-5, 2.0001, 2.001, 2.005, 2.02, 2.05, 2.1, 2.2, 2.45, 2.55, 3.0, 5.0, 9.9, 10.1, 30.0]
+)
 def test_axisymmetric_exact_bispherical(s):
     same, opposite = _bispherical_axisymmetric(s)
     for values in (resistance_scalars(s), rf.exact_resistance_scalars(s)):
@@ -209,12 +213,28 @@ def test_remainder_coefficients_decay():
 # (Stokeslet, rotlet and stresslet fields with Faxen laws) give X12A, Y12A, Y12B, X12C, Y12C, X12G, X12M,
 # X11A, Y11A; the rest are the recurrences' first terms.
 LEADING = {
-    "X11A": (9 / 4, 2), "X12A": (-3 / 2, 1), "Y11A": (9 / 16, 2), "Y12A": (-3 / 4, 1),
-    "Y11B": (-9 / 8, 3), "Y12B": (3 / 2, 2), "X11C": (1.0, 6), "X12C": (-1.0, 3),
-    "Y11C": (3 / 4, 4), "Y12C": (1 / 2, 3), "X11G": (45 / 8, 3), "X12G": (-15 / 4, 2),
-    "Y11G": (27 / 8, 5), "Y12G": (-2.0, 4), "Y11H": (-3 / 2, 6), "Y12H": (5 / 4, 3),
-    "X11M": (15 / 4, 4), "X12M": (5.0, 3), "Y11M": (10.0, 6), "Y12M": (-5 / 2, 3),
-    "Z11M": (25 / 8, 8), "Z12M": (-2.0, 5),
+    "X11A": (9 / 4, 2),
+    "X12A": (-3 / 2, 1),
+    "Y11A": (9 / 16, 2),
+    "Y12A": (-3 / 4, 1),
+    "Y11B": (-9 / 8, 3),
+    "Y12B": (3 / 2, 2),
+    "X11C": (1.0, 6),
+    "X12C": (-1.0, 3),
+    "Y11C": (3 / 4, 4),
+    "Y12C": (1 / 2, 3),
+    "X11G": (45 / 8, 3),
+    "X12G": (-15 / 4, 2),
+    "Y11G": (27 / 8, 5),
+    "Y12G": (-2.0, 4),
+    "Y11H": (-3 / 2, 6),
+    "Y12H": (5 / 4, 3),
+    "X11M": (15 / 4, 4),
+    "X12M": (5.0, 3),
+    "Y11M": (10.0, 6),
+    "Y12M": (-5 / 2, 3),
+    "Z11M": (25 / 8, 8),
+    "Z12M": (-2.0, 5),
 }
 
 
@@ -380,13 +400,23 @@ def _pair_tensors(values, d, block):
     odd_sign = 1.0 if block in ("11", "12") else -1.0  # B, G: odd in d, flip under 1 <-> 2
     v = {name[0] + name[3]: values[name[0] + source + name[3]] for name in rf.SCALAR_NAMES if name[1:3] == "11"}
     d0 = 1.5 * np.einsum("ij,kl->ijkl", dd - eye / 3, dd - eye / 3)
-    mixed = (np.einsum("i,jl,k->ijkl", d, eye, d) + np.einsum("j,il,k->ijkl", d, eye, d)
-             + np.einsum("i,jk,l->ijkl", d, eye, d) + np.einsum("j,ik,l->ijkl", d, eye, d))
+    mixed = (
+        np.einsum("i,jl,k->ijkl", d, eye, d)
+        + np.einsum("j,il,k->ijkl", d, eye, d)
+        + np.einsum("i,jk,l->ijkl", d, eye, d)
+        + np.einsum("j,ik,l->ijkl", d, eye, d)
+    )
     dddd = np.einsum("i,j,k,l->ijkl", d, d, d, d)
     d1 = 0.5 * (mixed - 4.0 * dddd)
-    d2 = 0.5 * (np.einsum("ik,jl->ijkl", eye, eye) + np.einsum("jk,il->ijkl", eye, eye)
-                - np.einsum("ij,kl->ijkl", eye, eye) + np.einsum("ij,kl->ijkl", dd, eye)
-                + np.einsum("ij,kl->ijkl", eye, dd) - mixed + dddd)
+    d2 = 0.5 * (
+        np.einsum("ik,jl->ijkl", eye, eye)
+        + np.einsum("jk,il->ijkl", eye, eye)
+        - np.einsum("ij,kl->ijkl", eye, eye)
+        + np.einsum("ij,kl->ijkl", dd, eye)
+        + np.einsum("ij,kl->ijkl", eye, dd)
+        - mixed
+        + dddd
+    )
     g_y = np.einsum("i,jk->ijk", d, eye) + np.einsum("j,ik->ijk", d, eye) - 2.0 * np.einsum("i,j,k->ijk", d, d, d)
     h_y = np.einsum("ikl,l,j->ijk", _LEVI_CIVITA, d, d) + np.einsum("jkl,l,i->ijk", _LEVI_CIVITA, d, d)
     return {
@@ -402,8 +432,11 @@ def _pair_tensors(values, d, block):
 def _grand_resistance(values, d):
     """22x22 matrix mapping (U1, U2, Omega1, Omega2, -E1, -E2) to (F1, F2, T1, T2, S1, S2)."""
     basis = _traceless_basis()
-    rows = {"U": lambda a: slice(3 * a, 3 * a + 3), "W": lambda a: slice(6 + 3 * a, 9 + 3 * a),
-            "S": lambda a: slice(12 + 5 * a, 17 + 5 * a)}
+    rows = {
+        "U": lambda a: slice(3 * a, 3 * a + 3),
+        "W": lambda a: slice(6 + 3 * a, 9 + 3 * a),
+        "S": lambda a: slice(12 + 5 * a, 17 + 5 * a),
+    }
     U, W, S = rows["U"], rows["W"], rows["S"]
     R = np.zeros((22, 22))
     for a in range(2):

@@ -213,6 +213,5 @@ def test_pair_in_shear_matches_batchelor_green_relative_velocity(s, tol):
     d = np.array([1.0, 1.0, 0.0]) / math.sqrt(2.0)
     out = solve(np.array([-0.5 * s * d, 0.5 * s * d]), None, shear_rate=1.0)
     a_sim = 1.0 - (out.velocities[1] - out.velocities[0]) @ d / (0.5 * s)
-    series = (5 / s**3 - 8 / s**5 + 25 / s**6 - 35 / s**8 + 125 / s**9 - 102 / s**10 + 12.5 / s**11
-              + 430 / s**12)
+    series = 5 / s**3 - 8 / s**5 + 25 / s**6 - 35 / s**8 + 125 / s**9 - 102 / s**10 + 12.5 / s**11 + 430 / s**12
     assert a_sim == pytest.approx(series, abs=tol)

@@ -77,13 +77,29 @@ class ServerProcess:
         self.process: subprocess.Popen | None = None
         self.log_path = self.data_dir.parent / f"{self.data_dir.name}-server-{self.port}.log"
 
-    def start(self, timeout: float = 60.0) -> "ServerProcess":
+    def start(self, timeout: float = 60.0) -> ServerProcess:
         self.data_dir.mkdir(parents=True, exist_ok=True)
         self._log = open(self.log_path, "ab")
         self.process = subprocess.Popen(
-            [sys.executable, "-m", "ersim", "serve", "--data-dir", str(self.data_dir), "--port", str(self.port),
-             "--workers", str(self.workers), "--shutdown-grace", "10", "--log-level", "warning"],
-            env=self.env, stdout=self._log, stderr=subprocess.STDOUT,
+            [
+                sys.executable,
+                "-m",
+                "ersim",
+                "serve",
+                "--data-dir",
+                str(self.data_dir),
+                "--port",
+                str(self.port),
+                "--workers",
+                str(self.workers),
+                "--shutdown-grace",
+                "10",
+                "--log-level",
+                "warning",
+            ],
+            env=self.env,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
         )
         self.wait_healthy(timeout)
         return self
@@ -127,8 +143,12 @@ class ServerProcess:
 def start_worker(data_dir: Path, *extra: str, **env: str) -> subprocess.Popen:
     """A real ``ersim worker`` process on ``data_dir`` (logs into the data directory)."""
     log = open(Path(data_dir) / f"worker-{time.monotonic_ns()}.log", "ab")
-    return subprocess.Popen([sys.executable, "-m", "ersim", "worker", "--data-dir", str(data_dir), *extra],
-                            env=service_env(**env), stdout=log, stderr=subprocess.STDOUT)
+    return subprocess.Popen(
+        [sys.executable, "-m", "ersim", "worker", "--data-dir", str(data_dir), *extra],
+        env=service_env(**env),
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
 
 
 def wait_for(predicate, timeout: float, interval: float = 0.1, what: str = "condition"):

@@ -58,10 +58,27 @@ def _start_private_cluster() -> str | None:
     root = tempfile.mkdtemp(prefix="ersim-pg-")
     data, port = os.path.join(root, "data"), _free_port()
     subprocess.run([initdb, "-D", data, "-A", "trust", "-U", "postgres"], check=True, capture_output=True)
-    subprocess.run([pg_ctl, "-D", data, "-l", os.path.join(root, "log"), "-w", "-o",
-                    f"-p {port} -k {root} -c listen_addresses=127.0.0.1", "start"], check=True, capture_output=True)
-    atexit.register(lambda: (subprocess.run([pg_ctl, "-D", data, "-m", "immediate", "stop"], capture_output=True, check=False),
-                             shutil.rmtree(root, ignore_errors=True)))
+    subprocess.run(
+        [
+            pg_ctl,
+            "-D",
+            data,
+            "-l",
+            os.path.join(root, "log"),
+            "-w",
+            "-o",
+            f"-p {port} -k {root} -c listen_addresses=127.0.0.1",
+            "start",
+        ],
+        check=True,
+        capture_output=True,
+    )
+    atexit.register(
+        lambda: (
+            subprocess.run([pg_ctl, "-D", data, "-m", "immediate", "stop"], capture_output=True, check=False),
+            shutil.rmtree(root, ignore_errors=True),
+        )
+    )
     return f"postgresql://postgres@127.0.0.1:{port}/postgres"
 
 
@@ -116,11 +133,15 @@ def admin_execute(sql: str, *params) -> list:
 def reset_schema(name: str) -> None:
     """Drop every table of database ``name`` (a fresh, empty public schema) for the next test."""
     with psycopg.connect(admin_conninfo().rsplit("/", 1)[0] + f"/{name}", autocommit=True) as conn:
-        conn.execute("SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
-                     "WHERE datname = current_database() AND pid <> pg_backend_pid()")
+        conn.execute(
+            "SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
+            "WHERE datname = current_database() AND pid <> pg_backend_pid()"
+        )
         deadline = time.monotonic() + 5
-        while conn.execute("SELECT count(*) FROM pg_stat_activity WHERE datname = current_database() "
-                           "AND pid <> pg_backend_pid() AND backend_type = 'client backend'").fetchone()[0]:
+        while conn.execute(
+            "SELECT count(*) FROM pg_stat_activity WHERE datname = current_database() "
+            "AND pid <> pg_backend_pid() AND backend_type = 'client backend'"
+        ).fetchone()[0]:
             if time.monotonic() > deadline:
                 break
             time.sleep(0.02)

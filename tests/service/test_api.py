@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import sqlite3
-from concurrent.futures import ThreadPoolExecutor
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import h5py
 import numpy as np
 import pytest
-
 from service_support import ServerProcess, wait_for
 
 io = pytest.importorskip("ersim.io")
@@ -34,6 +33,7 @@ def wait_status(http, job_id: int, statuses: set[str], timeout: float = 60.0) ->
     def check():
         job = http.get(f"/jobs/{job_id}").json()
         return job if job["status"] in statuses else None
+
     return wait_for(check, timeout, what=f"job {job_id} in {statuses}")
 
 
@@ -60,15 +60,27 @@ def test_submit_run_poll_and_read_every_result(http, tmp_path):
     rheology = http.get(f"/jobs/{job['id']}/rheology").json()
     expected = io.rheology_summary(reference)
     assert rheology["provisional"] is False
-    assert set(rheology["values"]) == {"eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER",
-                                       "chi_T", "chi_H", "chi_ER", "chi_SP", "chi_xF", "energy"}
+    assert set(rheology["values"]) == {
+        "eta_T",
+        "eta_H",
+        "eta_SP",
+        "eta_xF",
+        "eta_ER",
+        "chi_T",
+        "chi_H",
+        "chi_ER",
+        "chi_SP",
+        "chi_xF",
+        "energy",
+    }
     for name, item in expected["values"].items():
         assert rheology["values"][name]["mean"] == pytest.approx(item["mean"], rel=1e-12)
         assert rheology["values"][name]["ci95"] == pytest.approx(item["ci95"], rel=1e-12)
     assert rheology["window"]["n_samples"] == expected["window"]["n_samples"] > 0
 
-    series = http.get(f"/jobs/{job['id']}/observables",
-                      params={"names": "eta_T,energy", "start": 0.5, "stop": 1.5, "stride": 2}).json()["series"]
+    series = http.get(
+        f"/jobs/{job['id']}/observables", params={"names": "eta_T,energy", "start": 0.5, "stop": 1.5, "stride": 2}
+    ).json()["series"]
     assert set(series) == {"eta_T", "energy"}
     want = io.read_observables(reference, names=["eta_T", "energy"], start=0.5, stop=1.5, stride=2)
     for name in ("eta_T", "energy"):
@@ -86,6 +98,7 @@ def test_submit_run_poll_and_read_every_result(http, tmp_path):
 
     structure = http.get(f"/jobs/{job['id']}/structure", params={"transient": 0.5, "contact_gap": 1.0}).json()
     from ersim.rheology.microstructure import STRUCTURE_NAMES, structure_averages
+
     want = structure_averages(reference, transient=0.5, contact_gap=1.0)
     assert structure["provisional"] is False and structure["contact_gap"] == 1.0
     assert structure["window"] == {"start": 0.5, "n_frames": want["frames"]} and want["frames"] == 16
@@ -104,8 +117,10 @@ def test_submit_run_poll_and_read_every_result(http, tmp_path):
     path.write_bytes(download.content)
     with h5py.File(path, "r") as f:
         assert "h5md" in f and "observables/eta_T/value" in f
-    assert io.read_observables(path)["eta_T"]["value"].tolist() == \
-        io.read_observables(reference)["eta_T"]["value"].tolist()
+    assert (
+        io.read_observables(path)["eta_T"]["value"].tolist()
+        == io.read_observables(reference)["eta_T"]["value"].tolist()
+    )
 
 
 def test_envelope_priority_name_and_idempotency(http):
@@ -137,14 +152,16 @@ def test_concurrent_posts_with_one_idempotency_key_make_one_job(server):
 def test_cancel_queued_and_running_and_provisional_rheology(http):
     running = [http.post("/jobs", json={**LONG, "seed": s}).json()["id"] for s in (1, 2)]
     for job_id in running:
-        wait_for(lambda: http.get(f"/jobs/{job_id}").json()["progress"]["fraction"] > 0, 30,
-                 what="first checkpoint")
+        wait_for(lambda: http.get(f"/jobs/{job_id}").json()["progress"]["fraction"] > 0, 30, what="first checkpoint")
     queued = http.post("/jobs", json={**LONG, "seed": 3}).json()["id"]
     response = http.post(f"/jobs/{queued}/cancel")
     assert response.status_code == 202 and response.json()["status"] == "cancelled"
 
-    wait_for(lambda: (http.get(f"/jobs/{running[0]}").json()["progress"]["time"] or 0) >= 1.5, 30,
-             what="past the default transient")  # min(1, 10% of the duration)
+    wait_for(
+        lambda: (http.get(f"/jobs/{running[0]}").json()["progress"]["time"] or 0) >= 1.5,
+        30,
+        what="past the default transient",
+    )  # min(1, 10% of the duration)
     lengths = []
     for _ in range(3):
         series = http.get(f"/jobs/{running[0]}/observables", params={"names": "energy"}).json()["series"]
@@ -191,7 +208,11 @@ def test_sweep_creates_cases_and_reports_the_flow_curve(http):
     assert response.status_code == 202
     sweep = response.json()
     assert [(j["config"]["mason"], j["config"]["near_field"]) for j in sweep["jobs"]] == [
-        (1.0, False), (1.0, True), (0.1, False), (0.1, True)]
+        (1.0, False),
+        (1.0, True),
+        (0.1, False),
+        (0.1, True),
+    ]
     for job in sweep["jobs"]:
         wait_status(http, job["id"], {"completed"})
     curve = http.get(f"/sweeps/{sweep['id']}").json()["flow_curve"]
@@ -211,8 +232,13 @@ BAD_REQUESTS = [
     ("post", "/jobs", {"json": {**SMALL, "area_fraction": 0.95}}, 422, "close packing"),
     ("post", "/jobs", {"json": {**SMALL, "mason": -1}}, 422, "mason must be > 0"),
     ("post", "/jobs", {"json": {**SMALL, "viscosity": 2}}, 422, "body.viscosity: Extra inputs are not permitted"),
-    ("post", "/jobs", {"content": b'{"n_particles": 5,', "headers": {"content-type": "application/json"}},
-     400, "not valid JSON"),
+    (
+        "post",
+        "/jobs",
+        {"content": b'{"n_particles": 5,', "headers": {"content-type": "application/json"}},
+        400,
+        "not valid JSON",
+    ),
     ("post", "/jobs", {"json": [1, 2]}, 422, "expected a JSON object"),
     ("post", "/jobs", {"json": {"config": {**SMALL, "seed": -5}, "priority": 10**6}}, 422, "body.config.seed"),
     ("get", "/jobs/1/observables", {"params": {"stride": 10**9}}, 422, "query.stride"),
@@ -251,8 +277,12 @@ def test_bad_input_gets_a_useful_4xx_and_leaves_the_database_unchanged(http, ser
 
 def test_every_bad_field_is_named(http):
     body = http.post("/jobs", json={"n_particles": -1, "area_fraction": 0.95, "mason": -1, "colour": "red"}).json()
-    assert {e["field"] for e in body["errors"]} == {"body.n_particles", "body.area_fraction", "body.mason",
-                                                     "body.colour"}
+    assert {e["field"] for e in body["errors"]} == {
+        "body.n_particles",
+        "body.area_fraction",
+        "body.mason",
+        "body.colour",
+    }
 
 
 def test_healthz_reports_database_and_workers(http):

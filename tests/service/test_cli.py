@@ -20,8 +20,14 @@ pytest.importorskip("toy_runner")
 
 
 def ersim(*args: str, cwd: Path | None = None, **env: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "ersim", *args], cwd=cwd, env=service_env(**env),
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "ersim", *args],
+        cwd=cwd,
+        env=service_env(**env),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def test_settings_come_from_ersim_environment_variables(monkeypatch, tmp_path):
@@ -31,7 +37,11 @@ def test_settings_come_from_ersim_environment_variables(monkeypatch, tmp_path):
     monkeypatch.setenv("ERSIM_LEASE_SECONDS", "12.5")
     settings = Settings()
     assert (settings.data_dir, settings.workers, settings.api_key, settings.lease_seconds) == (
-        tmp_path / "d", 5, "k", 12.5)
+        tmp_path / "d",
+        5,
+        "k",
+        12.5,
+    )
     assert settings.resolved_database_url == f"sqlite:///{(tmp_path / 'd' / 'ersim.db').resolve()}"
     assert Settings(database_url="sqlite:////x.db").resolved_database_url == "sqlite:////x.db"
     with pytest.raises(ValueError, match="heartbeat_seconds"):
@@ -52,8 +62,13 @@ def test_db_upgrade_current_downgrade(tmp_path):
 
 def test_serve_on_a_fresh_default_data_dir(tmp_path):
     port = free_port()
-    process = subprocess.Popen([sys.executable, "-m", "ersim", "serve", "--workers", "0", "--port", str(port)],
-                               cwd=tmp_path, env=service_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "ersim", "serve", "--workers", "0", "--port", str(port)],
+        cwd=tmp_path,
+        env=service_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     try:
         deadline, health = time.monotonic() + 60, None
         while time.monotonic() < deadline and health is None:
@@ -73,13 +88,13 @@ def test_standalone_worker_with_a_database_url_drains_the_queue_in_burst_mode(tm
     url = f"sqlite:///{tmp_path / 'elsewhere.db'}"
     upgrade(url)
     store = JobStore(make_engine(url))
-    ids = [store.submit(SimulationConfig(n_particles=3, duration=0.5, output_interval=0.1, seed=s))[0].id
-           for s in range(3)]
+    ids = [
+        store.submit(SimulationConfig(n_particles=3, duration=0.5, output_interval=0.1, seed=s))[0].id for s in range(3)
+    ]
     done = ersim("worker", "--data-dir", str(tmp_path / "data"), "--database-url", url, "--burst")
     assert done.returncode == 0, done.stderr
     assert [store.get(i).status for i in ids] == ["completed"] * 3
-    assert sorted(p.name for p in (tmp_path / "data" / "results").glob("*.h5")) == [
-        f"job-{i:08d}.h5" for i in ids]
+    assert sorted(p.name for p in (tmp_path / "data" / "results").glob("*.h5")) == [f"job-{i:08d}.h5" for i in ids]
     assert not (tmp_path / "data" / "ersim.db").exists()  # the URL, not the data dir's default, was used
 
 
@@ -96,12 +111,16 @@ def test_worker_settings_and_serve_refusing_a_results_dir_it_would_not_serve(tmp
     monkeypatch.setenv("ERSIM_IDLE_TIMEOUT", "30")
     monkeypatch.setenv("ERSIM_LISTEN", "false")
     settings = Settings(data_dir=tmp_path / "d", database_url="postgresql+psycopg://h/db")
-    assert (settings.resolved_results_dir, settings.served_results_dir) == (tmp_path / "mnt", tmp_path / "d" / "results")
+    assert (settings.resolved_results_dir, settings.served_results_dir) == (
+        tmp_path / "mnt",
+        tmp_path / "d" / "results",
+    )
     assert (settings.idle_timeout, settings.max_jobs, settings.listen) == (30.0, None, False)
     settings.prepare_data_dir()
     assert (tmp_path / "mnt").is_dir() and not (tmp_path / "d").exists()  # no SQLite file to hold
     with pytest.raises(ValueError, match="max_jobs"):
         Settings(max_jobs=0)
-    refused = ersim("serve", "--data-dir", str(tmp_path / "d"), "--workers", "0",
-                    ERSIM_RESULTS_DIR=str(tmp_path / "mnt"))
+    refused = ersim(
+        "serve", "--data-dir", str(tmp_path / "d"), "--workers", "0", ERSIM_RESULTS_DIR=str(tmp_path / "mnt")
+    )
     assert refused.returncode == 2 and "ERSIM_RESULTS_DIR" in refused.stderr and "is for workers" in refused.stderr

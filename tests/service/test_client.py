@@ -83,7 +83,9 @@ def test_cli_submit_wait_fetch_rheology_sweep(api_server, tmp_path, capsys):
 
 
 def test_client_does_not_import_the_service():
-    code = ("import sys, ersim.client, ersim.client_cli; "
-            "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('server', 'worker', 'fastapi', 'sqlalchemy')); "
-            "assert not bad, bad")
+    code = (
+        "import sys, ersim.client, ersim.client_cli; "
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('server', 'worker', 'fastapi', 'sqlalchemy')); "
+        "assert not bad, bad"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -35,9 +35,23 @@ def start_worker(url: str, results_dir: Path, log_dir: Path, *extra: str, **env:
     """``ersim worker --database-url URL --results-dir DIR`` as a separate process (log in ``log_dir``)."""
     log = open(log_dir / f"worker-{time.monotonic_ns()}.log", "ab")
     return subprocess.Popen(
-        [sys.executable, "-m", "ersim", "worker", "--database-url", url, "--results-dir", str(results_dir),
-         "--no-migrate", *extra],
-        env=service_env(**env), stdout=log, stderr=subprocess.STDOUT, cwd=log_dir)
+        [
+            sys.executable,
+            "-m",
+            "ersim",
+            "worker",
+            "--database-url",
+            url,
+            "--results-dir",
+            str(results_dir),
+            "--no-migrate",
+            *extra,
+        ],
+        env=service_env(**env),
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        cwd=log_dir,
+    )
 
 
 def logs(directory: Path) -> str:
@@ -50,8 +64,10 @@ def test_eight_workers_drain_200_jobs_on_postgresql_without_running_any_twice(pg
     results, run_path = tmp_path / "results", tmp_path / "runs.log"
     results.mkdir()
     started = time.monotonic()
-    workers = [start_worker(pg_url, results, tmp_path, "--idle-timeout", "3", ERSIM_TOY_RUN_LOG=str(run_path))
-               for _ in range(8)]
+    workers = [
+        start_worker(pg_url, results, tmp_path, "--idle-timeout", "3", ERSIM_TOY_RUN_LOG=str(run_path))
+        for _ in range(8)
+    ]
     try:
         codes = [w.wait(120) for w in workers]  # each exits by itself once idle for 3 s
     finally:
@@ -69,8 +85,10 @@ def test_eight_workers_drain_200_jobs_on_postgresql_without_running_any_twice(pg
     assert len(owners) >= 4, owners  # the work really was shared
     assert len({pid for _, pid, _ in runs}) == len(owners)
     assert store.alive_workers(3600) == []  # each unregistered on exit
-    print(f"\n200 tiny jobs, 8 worker processes on PostgreSQL: {elapsed:.1f} s incl. start-up and 3 s idle exit; "
-          f"jobs per worker {sorted(owners.values())}")
+    print(
+        f"\n200 tiny jobs, 8 worker processes on PostgreSQL: {elapsed:.1f} s incl. start-up and 3 s idle exit; "
+        f"jobs per worker {sorted(owners.values())}"
+    )
     store.engine.dispose()
 
 
@@ -91,8 +109,11 @@ def test_workers_on_shared_storage_listed_killed_and_resumed(pg_url, tmp_path):
             wait_for(lambda: len(http.get("/workers").json()["workers"]) == 2, 60, what="2 workers listed")
             config = {**MEDIUM, "seed": 7}
             job_id = http.post("/jobs", json=config).json()["id"]
-            job = wait_for(lambda: (j := http.get(f"/jobs/{job_id}").json())["progress"]["fraction"] >= 0.25 and j,
-                           60, what="25% progress")
+            job = wait_for(
+                lambda: (j := http.get(f"/jobs/{job_id}").json())["progress"]["fraction"] >= 0.25 and j,
+                60,
+                what="25% progress",
+            )
             listed = {w["id"]: w for w in http.get("/workers").json()["workers"]}
             holder = listed[job["worker"]]
             assert holder["current_job"] == job_id and holder["host"] == job["worker"].split(":")[0]
@@ -103,8 +124,11 @@ def test_workers_on_shared_storage_listed_killed_and_resumed(pg_url, tmp_path):
             partial = http.get(f"/jobs/{job_id}/observables", params={"names": "eta_T"})
             assert partial.status_code == 200  # served from the shared storage, as the killed writer left it
             assert len(partial.json()["series"]["eta_T"]["time"]) >= killed_at * 80
-            done = wait_for(lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] != "running" and j, 60,
-                            what="completion after the kill")
+            done = wait_for(
+                lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] != "running" and j,
+                60,
+                what="completion after the kill",
+            )
             assert done["status"] == "completed", done["error"]
             assert (done["attempts"], done["lost_leases"], done["failures"]) == (2, 1, 0)
             assert int(done["worker"].split(":")[1]) != victim
@@ -131,15 +155,23 @@ def test_worker_rides_out_a_database_outage_without_losing_or_repeating_its_job(
     database = pg_url.rsplit("/", 1)[1]
     results, run_path = tmp_path / "results", tmp_path / "runs.log"
     results.mkdir()
-    worker = start_worker(pg_url, results, tmp_path, "--idle-timeout", "2", ERSIM_TOY_RUN_LOG=str(run_path),
-                          ERSIM_TOY_OUTPUT_SECONDS="0.05")
+    worker = start_worker(
+        pg_url,
+        results,
+        tmp_path,
+        "--idle-timeout",
+        "2",
+        ERSIM_TOY_RUN_LOG=str(run_path),
+        ERSIM_TOY_OUTPUT_SECONDS="0.05",
+    )
     try:
         wait_for(lambda: store.get(first).progress_fraction >= 0.6, 60, interval=0.05, what="60% progress")
         store.engine.dispose()
         pg.admin_execute(f'ALTER DATABASE "{database}" ALLOW_CONNECTIONS false')
         try:
-            dropped = pg.admin_execute("SELECT pg_terminate_backend(pid) FROM pg_stat_activity WHERE datname = %s",
-                                       database)
+            dropped = pg.admin_execute(
+                "SELECT pg_terminate_backend(pid) FROM pg_stat_activity WHERE datname = %s", database
+            )
             assert len(dropped) >= 1
             time.sleep(2.5)
         finally:
@@ -170,14 +202,23 @@ def test_worker_exits_after_max_jobs(pg_url, tmp_path):
 def test_idle_worker_on_listen_wakes_at_once_for_a_new_job(pg_url, tmp_path):
     store = JobStore(make_engine(pg_url))
     waiter = NotifyWaiter(pg_url, fallback_seconds=30.0)  # polling alone would claim only after 30 s
-    worker = Worker(store, tmp_path, runner=toy_runner.run_toy, lease_seconds=60.0, heartbeat_seconds=0.5,
-                    waiter=waiter)
+    worker = Worker(
+        store, tmp_path, runner=toy_runner.run_toy, lease_seconds=60.0, heartbeat_seconds=0.5, waiter=waiter
+    )
     thread = threading.Thread(target=worker.run_forever, kwargs={"idle_timeout": 20.0})
     thread.start()
     try:
-        wait_for(lambda: pg.admin_execute("SELECT count(*) FROM pg_stat_activity WHERE application_name = "
-                                          "'ersim-worker-listen' AND query LIKE 'LISTEN%%'")[0][0] == 1, 10,
-                 what="worker listening")
+        wait_for(
+            lambda: (
+                pg.admin_execute(
+                    "SELECT count(*) FROM pg_stat_activity WHERE application_name = "
+                    "'ersim-worker-listen' AND query LIKE 'LISTEN%%'"
+                )[0][0]
+                == 1
+            ),
+            10,
+            what="worker listening",
+        )
         time.sleep(0.3)
         job, _ = store.submit(SimulationConfig(**TINY, seed=1))
         submitted = time.monotonic()
@@ -211,8 +252,14 @@ def test_checkpoint_position_is_published_only_after_it_is_on_disk(store, tmp_pa
     def checked_heartbeat(job_id, token, lease_seconds, *, step=None, **progress):
         if step is not None and len(seen) < 2:
             path = resolve_result_path(tmp_path, job.result_path)
-            reader = subprocess.run([sys.executable, "-c", CHECK_FILE, str(path)], capture_output=True, text=True,
-                                    env=service_env(), timeout=60, check=False)
+            reader = subprocess.run(
+                [sys.executable, "-c", CHECK_FILE, str(path)],
+                capture_output=True,
+                text=True,
+                env=service_env(),
+                timeout=60,
+                check=False,
+            )
             seen.append((step, json.loads(reader.stdout) if reader.returncode == 0 else reader.stderr))
         return publish(job_id, token, lease_seconds, step=step, **progress)
 

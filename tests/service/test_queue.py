@@ -54,8 +54,7 @@ def test_claim_is_atomic_across_processes(store, db_url, tmp_path):
     ctx = multiprocessing.get_context("spawn")
     start_line = ctx.Barrier(5)  # the race starts when all 4 processes have imported and connected
     outs = [tmp_path / f"claims-{i}.json" for i in range(4)]
-    procs = [ctx.Process(target=_claimer, args=(db_url, f"w{i}", str(out), start_line))
-             for i, out in enumerate(outs)]
+    procs = [ctx.Process(target=_claimer, args=(db_url, f"w{i}", str(out), start_line)) for i, out in enumerate(outs)]
     for proc in procs:
         proc.start()
     start_line.wait(60)
@@ -209,8 +208,9 @@ def test_idempotency_key_returns_the_existing_job(store):
 
 def test_idempotent_submissions_race_to_one_job(store):
     results = []
-    threads = [threading.Thread(target=lambda: results.append(store.submit(CONFIG, idempotency_key="k")))
-               for _ in range(8)]
+    threads = [
+        threading.Thread(target=lambda: results.append(store.submit(CONFIG, idempotency_key="k"))) for _ in range(8)
+    ]
     for thread in threads:
         thread.start()
     for thread in threads:
@@ -270,16 +270,21 @@ def test_migration_from_the_previous_revision_keeps_the_jobs(empty_db_url):
     engine = make_engine(empty_db_url)
     with engine.begin() as conn:
         for job_id in (1, 2):
-            conn.execute(text(
-                "INSERT INTO jobs (id, status, priority, attempts, max_attempts, failures, lost_leases, "
-                "cancel_requested, progress_fraction, created_at, config, config_hash, result_path) VALUES "
-                f"({job_id}, 'queued', 0, 0, 3, 0, 0, false, 0.0, '2026-12-01 10:00:00', '{{}}', 'h', "
-                f"'results/job-{job_id:08d}.h5')"))
+            conn.execute(
+                text(
+                    "INSERT INTO jobs (id, status, priority, attempts, max_attempts, failures, lost_leases, "
+                    "cancel_requested, progress_fraction, created_at, config, config_hash, result_path) VALUES "
+                    f"({job_id}, 'queued', 0, 0, 3, 0, 0, false, 0.0, '2026-12-01 10:00:00', '{{}}', 'h', "
+                    f"'results/job-{job_id:08d}.h5')"
+                )
+            )
     upgrade(empty_db_url)
     assert current_revision(empty_db_url) == HEAD
     with engine.connect() as conn:
         assert conn.execute(text("SELECT result_path FROM jobs ORDER BY id")).scalars().all() == [
-            "job-00000001.h5", "job-00000002.h5"]
+            "job-00000001.h5",
+            "job-00000002.h5",
+        ]
         assert compare_metadata(MigrationContext.configure(conn), Base.metadata) == []
     store = JobStore(engine)
     store.register_worker("h:1:a", "h", 1, results_dir="/shared/results")  # the new column works
@@ -294,7 +299,10 @@ def test_migration_from_the_previous_revision_keeps_the_jobs(empty_db_url):
     downgrade(empty_db_url, "0001")
     with engine.connect() as conn:
         assert conn.execute(text("SELECT result_path FROM jobs ORDER BY id")).scalars().all() == [
-            "results/job-00000001.h5", "results/job-00000002.h5", f"results/job-{new_job.id:08d}.h5"]
+            "results/job-00000001.h5",
+            "results/job-00000002.h5",
+            f"results/job-{new_job.id:08d}.h5",
+        ]
         assert "results_dir" not in {c["name"] for c in inspect(conn).get_columns("workers")}
     engine.dispose()
 
@@ -334,7 +342,7 @@ def captured_statements(engine, action) -> tuple[object, list[str]]:
     from sqlalchemy import event
 
     statements: list[str] = []
-    listener = lambda conn, cursor, statement, *args: statements.append(" ".join(statement.split()))  # noqa: E731
+    listener = lambda conn, cursor, statement, *args: statements.append(" ".join(statement.split()))
     event.listen(engine, "before_cursor_execute", listener)
     try:
         return action(), statements

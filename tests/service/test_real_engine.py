@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from service_support import ServerProcess, wait_for
+
 from ersim.config import SimulationConfig
 from server.store.queue import resolve_result_path
 from worker.loop import Worker
@@ -36,8 +36,9 @@ def assert_matches(path, reference) -> None:
     for name in want:
         np.testing.assert_array_equal(got[name]["step"], want[name]["step"])
         np.testing.assert_allclose(got[name]["value"], want[name]["value"], rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(io.read_trajectory(path)["positions"], io.read_trajectory(reference)["positions"],
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        io.read_trajectory(path)["positions"], io.read_trajectory(reference)["positions"], rtol=1e-12, atol=1e-12
+    )
 
 
 def test_server_runs_the_real_engine(tmp_path, reference):
@@ -45,8 +46,12 @@ def test_server_runs_the_real_engine(tmp_path, reference):
     try:
         with server.client() as http:
             job_id = http.post("/jobs", json=CONFIG).json()["id"]
-            job = wait_for(lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] in ("completed", "failed")
-                           and j, 240, interval=0.3, what="real run finished")
+            job = wait_for(
+                lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] in ("completed", "failed") and j,
+                240,
+                interval=0.3,
+                what="real run finished",
+            )
             assert job["status"] == "completed", job["error"]
             rheology = http.get(f"/jobs/{job_id}/rheology").json()
     finally:
@@ -68,6 +73,7 @@ def test_real_run_stopped_at_a_checkpoint_resumes_to_the_same_result(store, tmp_
             if len(seen) == 3:
                 first.stop_event.set()
             return on_checkpoint(progress)
+
         return simulation.run_simulation(config, path, resume=resume, on_checkpoint=watched)
 
     first._runner = stop_after_three

@@ -12,7 +12,6 @@ from collections import Counter
 
 import numpy as np
 import pytest
-
 from service_support import ServerProcess, assert_same_as_uninterrupted, run_log, wait_for
 
 io = pytest.importorskip("ersim.io")
@@ -47,15 +46,21 @@ def test_four_workers_drain_forty_jobs_without_running_any_twice(tmp_path, recor
             for thread in pollers:
                 thread.start()
             started = time.monotonic()
-            wait_for(lambda: rows(server.data_dir, "SELECT count(*) FROM jobs WHERE status = 'completed'")[0][0] == 40,
-                     120, interval=0.2, what="40 completed jobs")
+            wait_for(
+                lambda: rows(server.data_dir, "SELECT count(*) FROM jobs WHERE status = 'completed'")[0][0] == 40,
+                120,
+                interval=0.2,
+                what="40 completed jobs",
+            )
             drain_seconds = time.monotonic() - started
             done.set()
             for thread in pollers:
                 thread.join()
     finally:
         server.stop()
-    table = rows(server.data_dir, "SELECT id, status, attempts, lost_leases, failures, lease_owner, result_path FROM jobs")
+    table = rows(
+        server.data_dir, "SELECT id, status, attempts, lost_leases, failures, lease_owner, result_path FROM jobs"
+    )
     assert [(r[1], r[2], r[3], r[4]) for r in table] == [("completed", 1, 0, 0)] * 40
     owners = Counter(r[5] for r in table)
     assert len(owners) >= 2, owners  # the work really was shared
@@ -67,33 +72,48 @@ def test_four_workers_drain_forty_jobs_without_running_any_twice(tmp_path, recor
         assert len(steps) == 21 and np.all(np.diff(steps) > 0)
     latencies.sort()
     record_property("drain_seconds", round(drain_seconds, 2))
-    record_property("get_job_latency_ms", {
-        "n": len(latencies), "p50": round(1e3 * statistics.median(latencies), 1),
-        "p95": round(1e3 * latencies[int(0.95 * len(latencies))], 1), "max": round(1e3 * latencies[-1], 1)})
-    print(f"\n40 jobs / 4 workers drained in {drain_seconds:.1f} s; GET /jobs/{{id}} under load: "
-          f"n={len(latencies)} p50={1e3 * statistics.median(latencies):.1f} ms "
-          f"p95={1e3 * latencies[int(0.95 * len(latencies))]:.1f} ms max={1e3 * latencies[-1]:.1f} ms; "
-          f"jobs per worker {sorted(owners.values())}")
+    record_property(
+        "get_job_latency_ms",
+        {
+            "n": len(latencies),
+            "p50": round(1e3 * statistics.median(latencies), 1),
+            "p95": round(1e3 * latencies[int(0.95 * len(latencies))], 1),
+            "max": round(1e3 * latencies[-1], 1),
+        },
+    )
+    print(
+        f"\n40 jobs / 4 workers drained in {drain_seconds:.1f} s; GET /jobs/{{id}} under load: "
+        f"n={len(latencies)} p50={1e3 * statistics.median(latencies):.1f} ms "
+        f"p95={1e3 * latencies[int(0.95 * len(latencies))]:.1f} ms max={1e3 * latencies[-1]:.1f} ms; "
+        f"jobs per worker {sorted(owners.values())}"
+    )
     assert statistics.median(latencies) < 0.5
 
 
 def test_killed_worker_job_resumes_elsewhere_with_identical_numbers(tmp_path):
     log_path = tmp_path / "runs.log"
-    server = ServerProcess(tmp_path / "data", workers=2, ERSIM_TOY_RUN_LOG=str(log_path),
-                           ERSIM_TOY_OUTPUT_SECONDS="0.02").start()
+    server = ServerProcess(
+        tmp_path / "data", workers=2, ERSIM_TOY_RUN_LOG=str(log_path), ERSIM_TOY_OUTPUT_SECONDS="0.02"
+    ).start()
     try:
         with server.client() as http:
             job_id = http.post("/jobs", json={**MEDIUM, "seed": 5}).json()["id"]
-            job = wait_for(lambda: (j := http.get(f"/jobs/{job_id}").json())["progress"]["fraction"] >= 0.2 and j,
-                           60, what="20% progress")
+            job = wait_for(
+                lambda: (j := http.get(f"/jobs/{job_id}").json())["progress"]["fraction"] >= 0.2 and j,
+                60,
+                what="20% progress",
+            )
             victim = int(job["worker"].split(":")[1])
             os.kill(victim, signal.SIGKILL)
             killed_at = job["progress"]["fraction"]
             after_crash = http.get(f"/jobs/{job_id}/observables", params={"names": "eta_T"})
             assert after_crash.status_code == 200  # the killed writer left a readable file
             assert len(after_crash.json()["series"]["eta_T"]["time"]) >= killed_at * 120
-            done = wait_for(lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] in ("completed", "failed")
-                            and j, 60, what="completion after the kill")
+            done = wait_for(
+                lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] in ("completed", "failed") and j,
+                60,
+                what="completion after the kill",
+            )
             assert done["status"] == "completed", done["error"]
             assert (done["attempts"], done["lost_leases"], done["failures"]) == (2, 1, 0)
             assert int(done["worker"].split(":")[1]) != victim
@@ -112,8 +132,11 @@ def test_server_restart_with_jobs_queued_and_running(tmp_path):
     server = ServerProcess(data_dir, workers=2, ERSIM_TOY_OUTPUT_SECONDS="0.03").start()  # > 3.6 s per job
     with server.client() as http:
         ids = [http.post("/jobs", json={**MEDIUM, "seed": 20 + i}).json()["id"] for i in range(3)]
-        wait_for(lambda: sum(http.get(f"/jobs/{i}").json()["progress"]["fraction"] > 0 for i in ids) == 2,
-                 60, what="two jobs running")
+        wait_for(
+            lambda: sum(http.get(f"/jobs/{i}").json()["progress"]["fraction"] > 0 for i in ids) == 2,
+            60,
+            what="two jobs running",
+        )
     assert server.stop(signal.SIGTERM) == 0
     statuses = rows(data_dir, "SELECT status, attempts, lease_token FROM jobs ORDER BY id")
     assert statuses == [("queued", 0, None)] * 3  # running jobs were released at a checkpoint
@@ -125,15 +148,19 @@ def test_server_restart_with_jobs_queued_and_running(tmp_path):
     try:
         with restarted.client() as http:
             for job_id in ids:
-                job = wait_for(lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] == "completed" and j,
-                               90, what=f"job {job_id} completed after restart")
+                job = wait_for(
+                    lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] == "completed" and j,
+                    90,
+                    what=f"job {job_id} completed after restart",
+                )
                 assert (job["attempts"], job["lost_leases"], job["failures"]) == (1, 0, 0)
     finally:
         restarted.stop()
     for i, job_id in enumerate(ids):
         if 0 < partial[i] < 1:  # the runs interrupted by the restart
-            assert_same_as_uninterrupted(data_dir / f"results/job-{job_id:08d}.h5", {**MEDIUM, "seed": 20 + i},
-                                         tmp_path)
+            assert_same_as_uninterrupted(
+                data_dir / f"results/job-{job_id:08d}.h5", {**MEDIUM, "seed": 20 + i}, tmp_path
+            )
 
 
 def process_gone(pid: int) -> bool:
@@ -150,8 +177,9 @@ def test_workers_of_a_hard_killed_server_release_their_jobs(tmp_path):
     server = ServerProcess(data_dir, workers=1, ERSIM_TOY_OUTPUT_SECONDS="0.02").start()
     with server.client() as http:
         job_id = http.post("/jobs", json={**MEDIUM, "seed": 40}).json()["id"]
-        job = wait_for(lambda: (j := http.get(f"/jobs/{job_id}").json())["progress"]["fraction"] > 0 and j, 60,
-                       what="job running")
+        job = wait_for(
+            lambda: (j := http.get(f"/jobs/{job_id}").json())["progress"]["fraction"] > 0 and j, 60, what="job running"
+        )
     worker_pid = int(job["worker"].split(":")[1])
     server.stop(signal.SIGKILL)
     wait_for(lambda: process_gone(worker_pid), 30, what="orphaned worker exit")
@@ -159,8 +187,11 @@ def test_workers_of_a_hard_killed_server_release_their_jobs(tmp_path):
     restarted = ServerProcess(data_dir, workers=1).start()
     try:
         with restarted.client() as http:
-            done = wait_for(lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] == "completed" and j, 60,
-                            what="completed after restart")
+            done = wait_for(
+                lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] == "completed" and j,
+                60,
+                what="completed after restart",
+            )
         assert (done["attempts"], done["lost_leases"]) == (1, 0)
     finally:
         restarted.stop()

@@ -4,8 +4,8 @@ answers that match the documented schemas, status codes and media types."""
 from __future__ import annotations
 
 import pytest
-
 from service_support import ServerProcess
+
 from ersim.config import SimulationConfig
 from server.store import JobStore, make_engine
 from server.store.migrate import upgrade
@@ -55,8 +55,13 @@ def test_api_conforms_to_its_openapi_spec(fuzzed_server):
         examples = 30 if operation in core else 10  # fewer for slow extras (e.g. rendered plots)
 
         @given(case=operation.as_strategy())
-        @settings(max_examples=examples, deadline=None, database=None, derandomize=True,
-                  suppress_health_check=list(HealthCheck))
+        @settings(
+            max_examples=examples,
+            deadline=None,
+            database=None,
+            derandomize=True,
+            suppress_health_check=list(HealthCheck),
+        )
         def exercise(case):
             response = case.call(timeout=30)
             CASES.append(f"{operation.label} {response.status_code}")

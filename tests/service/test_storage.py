@@ -48,7 +48,23 @@ def test_worker_with_a_results_dir_that_is_not_the_shared_storage_refuses_to_sta
     import sys
 
     bind_results_dir(JobStore(make_engine(db_url)), tmp_path / "shared")
-    run = subprocess.run([sys.executable, "-m", "ersim", "worker", "--database-url", db_url, "--results-dir",
-                          str(tmp_path / "local"), "--burst", "--no-migrate"],
-                         env=service_env(), capture_output=True, text=True, timeout=60, check=False)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ersim",
+            "worker",
+            "--database-url",
+            db_url,
+            "--results-dir",
+            str(tmp_path / "local"),
+            "--burst",
+            "--no-migrate",
+        ],
+        env=service_env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert run.returncode == 1 and "is not the storage the server serves" in run.stderr, run.stderr

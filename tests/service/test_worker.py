@@ -9,8 +9,8 @@ import time
 
 import numpy as np
 import pytest
-
 from service_support import expire_leases
+
 from ersim.config import SimulationConfig
 from server.store.queue import resolve_result_path
 from worker.loop import Worker
@@ -56,6 +56,7 @@ def test_stopped_worker_releases_and_another_resumes_identically(store, tmp_path
             if len(checkpoints) == 2:
                 first.stop_event.set()
             return on_checkpoint(progress)
+
         return toy_runner.run_toy(config, path, resume=resume, on_checkpoint=watched)
 
     first._runner = stop_after_two
@@ -78,6 +79,7 @@ def test_cancel_is_seen_at_the_next_checkpoint(store, tmp_path):
         def watched(progress):
             store.request_cancel(job.id)
             return on_checkpoint(progress)
+
         return toy_runner.run_toy(config, path, resume=resume, on_checkpoint=watched)
 
     assert make_worker(store, tmp_path, runner=cancel_after_first).run_once()
@@ -89,8 +91,9 @@ def test_cancel_is_seen_at_the_next_checkpoint(store, tmp_path):
 
 def test_missing_engine_fails_the_job_with_a_clear_message(store, tmp_path):
     job, _ = store.submit(CONFIG, max_attempts=3)
-    worker = Worker(store, tmp_path, runner_path="ersim.no_such_engine:run_simulation",
-                    lease_seconds=5.0, heartbeat_seconds=0.2)
+    worker = Worker(
+        store, tmp_path, runner_path="ersim.no_such_engine:run_simulation", lease_seconds=5.0, heartbeat_seconds=0.2
+    )
     assert worker.run_once()
     failed = store.get(job.id)
     assert failed.status == "failed" and failed.attempts == 1  # not retried: it would fail the same way
@@ -165,6 +168,7 @@ def test_a_worker_that_lost_its_lease_stops_and_writes_nothing_more(store, tmp_p
                     intruder["job"] = claimed
                     taken.set()
             return on_checkpoint(progress)
+
         return toy_runner.run_toy(config, path, resume=resume, on_checkpoint=watched)
 
     assert make_worker(store, tmp_path, runner=steal_after_first).run_once()

@@ -57,10 +57,18 @@ def observables(positions: np.ndarray, dt: float) -> dict[str, float]:
     chi_h = -0.01 * float(np.mean(np.sin(x)))
     chi_er = -0.1 * float(np.mean(np.cos(x - y)))
     return {
-        "eta_T": eta_h + eta_sp + eta_xf, "eta_H": eta_h, "eta_SP": eta_sp, "eta_xF": eta_xf,
-        "eta_ER": eta_sp + eta_xf, "chi_T": chi_h + chi_er, "chi_H": chi_h, "chi_ER": chi_er,
-        "chi_SP": 0.25 * chi_er, "chi_xF": 0.75 * chi_er,
-        "energy": -float(np.mean(np.sin(y) ** 2)), "min_gap": float(np.min(np.abs(np.diff(np.sort(x))), initial=1.0)),
+        "eta_T": eta_h + eta_sp + eta_xf,
+        "eta_H": eta_h,
+        "eta_SP": eta_sp,
+        "eta_xF": eta_xf,
+        "eta_ER": eta_sp + eta_xf,
+        "chi_T": chi_h + chi_er,
+        "chi_H": chi_h,
+        "chi_ER": chi_er,
+        "chi_SP": 0.25 * chi_er,
+        "chi_xF": 0.75 * chi_er,
+        "energy": -float(np.mean(np.sin(y) ** 2)),
+        "min_gap": float(np.min(np.abs(np.diff(np.sort(x))), initial=1.0)),
         "dt": dt,
     }
 

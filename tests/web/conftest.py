@@ -14,8 +14,10 @@ from pathlib import Path
 
 import pytest
 
-sys.path.append(str(Path(__file__).resolve().parent))  # web_support; after tests/service, whose conftest is imported by name
-from web_support import ARTIFACTS, CHROMIUM, CHROMIUM_ARGS, INSTALL_HINT  # noqa: E402
+sys.path.append(
+    str(Path(__file__).resolve().parent)
+)  # web_support; after tests/service, whose conftest is imported by name
+from web_support import ARTIFACTS, CHROMIUM, CHROMIUM_ARGS, INSTALL_HINT
 
 
 @pytest.fixture(scope="session")
@@ -27,8 +29,13 @@ def artifacts() -> Path:
 @pytest.fixture(scope="session")
 def browser():
     """Headless Debian Chromium under playwright (skips with install instructions when missing)."""
-    executable = str(CHROMIUM) if CHROMIUM.exists() else None if "ERSIM_TEST_CHROMIUM" in os.environ \
+    executable = (
+        str(CHROMIUM)
+        if CHROMIUM.exists()
+        else None
+        if "ERSIM_TEST_CHROMIUM" in os.environ
         else shutil.which("chromium")
+    )
     if executable is None:
         pytest.skip(f"browser tests need Debian's Chromium at {CHROMIUM}: {INSTALL_HINT}")
     try:
@@ -48,8 +55,12 @@ class ConsoleLog:
         self.messages, self.page_errors, self.failed = [], [], []
         page.on("console", lambda message: self.messages.append((message.type, message.text)))
         page.on("pageerror", lambda error: self.page_errors.append(str(error)))
-        page.on("response", lambda response: response.status >= 400
-                and self.failed.append((response.status, response.request.method, response.url)))
+        page.on(
+            "response",
+            lambda response: (
+                response.status >= 400 and self.failed.append((response.status, response.request.method, response.url))
+            ),
+        )
 
     def errors(self, allowed=()) -> list[str]:
         """Error messages and page errors, less those containing one of the ``allowed`` substrings."""

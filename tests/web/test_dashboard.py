@@ -4,15 +4,19 @@ step its microstructure viewer, follow a running job, a sweep's flow curve, and 
 
 from __future__ import annotations
 
-
 import httpx
 import pytest
-
 from web_support import ServerProcess
 
 REAL_RUNNER = "ersim.simulation:run_simulation"
-TINY = {"n_particles": "4", "area_fraction": "0.2", "mason": "1", "duration": "0.1", "output_interval": "0.02",
-        "seed": "3"}
+TINY = {
+    "n_particles": "4",
+    "area_fraction": "0.2",
+    "mason": "1",
+    "duration": "0.1",
+    "output_interval": "0.02",
+    "seed": "3",
+}
 #: The browser logs every non-2xx fetch; these are the ones a test provokes on purpose.
 PROVOKED_422 = "status of 422"
 
@@ -70,8 +74,10 @@ def test_submit_watch_and_inspect_a_job(page, live, artifacts):
     page.wait_for_selector("h1 .badge[data-status='completed']")
     for kind in ("viscosity", "energy"):
         page.wait_for_function(f"document.querySelector('#plot-{kind}').naturalWidth > 0")
-    sizes = page.evaluate("['viscosity', 'energy'].map(k => [document.querySelector('#plot-' + k).naturalWidth,"
-                          " document.querySelector('#plot-' + k).naturalHeight])")
+    sizes = page.evaluate(
+        "['viscosity', 'energy'].map(k => [document.querySelector('#plot-' + k).naturalWidth,"
+        " document.querySelector('#plot-' + k).naturalHeight])"
+    )
     assert sizes == [[900, 600], [700, 350]]
     page.wait_for_selector("#rheology-table tr[data-name='eta_T']")
     eta_t = page.text_content("#rheology-table tr[data-name='eta_T'] td.num")
@@ -112,11 +118,22 @@ def test_a_running_job_shows_live_plots(page, live, artifacts):
     with httpx.Client(base_url=live.url, timeout=10) as http:
         # 150 output intervals of 0.4 (about 6000 steps of dt_max): the job runs long enough (tens of seconds) for
         # the page to show it running even on a loaded machine; 3.0 at 0.02 finished in ~4 s and could be missed
-        job = http.post("/jobs", json={**{k: float(v) for k, v in TINY.items()}, "n_particles": 4, "seed": 4,
-                                       "duration": 60.0, "output_interval": 0.4}).json()
+        job = http.post(
+            "/jobs",
+            json={
+                **{k: float(v) for k, v in TINY.items()},
+                "n_particles": 4,
+                "seed": 4,
+                "duration": 60.0,
+                "output_interval": 0.4,
+            },
+        ).json()
     page.goto(f"{live.url}/#/jobs/{job['id']}")
-    page.wait_for_function("""() => document.querySelector('#plot-viscosity').naturalWidth > 0
-        && document.querySelector('h1 .badge').dataset.status === 'running'""", timeout=120_000)
+    page.wait_for_function(
+        """() => document.querySelector('#plot-viscosity').naturalWidth > 0
+        && document.querySelector('h1 .badge').dataset.status === 'running'""",
+        timeout=120_000,
+    )
     assert "provisional" in page.text_content("#rheology h2")
     frames_running = int(page.text_content("#frame-label").split()[3])
     page.screenshot(path=str(artifacts / "job-running.png"), full_page=True)
@@ -142,10 +159,12 @@ def test_a_sweep_through_the_form_shows_its_flow_curve(page, live, artifacts):
     page.click("#created-link")
     page.wait_for_selector("#sweep-table")
     assert page.locator("#sweep-table tbody tr").count() == 2
-    page.wait_for_function("document.querySelectorAll(\"#sweep-table .badge[data-status='completed']\").length === 2",
-                           timeout=180_000)
-    page.wait_for_function("document.querySelector('#flow-ff') && document.querySelector('#flow-ff').naturalWidth === 1100",
-                           timeout=30_000)
+    page.wait_for_function(
+        "document.querySelectorAll(\"#sweep-table .badge[data-status='completed']\").length === 2", timeout=180_000
+    )
+    page.wait_for_function(
+        "document.querySelector('#flow-ff') && document.querySelector('#flow-ff').naturalWidth === 1100", timeout=30_000
+    )
     page.wait_for_function("document.querySelector('#normal-ff').naturalWidth === 600")
     assert page.locator("#flow-nf").count() == 0  # no near-field jobs in this sweep
     assert "±" in page.text_content("#sweep-table tbody tr:first-child td:nth-child(5)")

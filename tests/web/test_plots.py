@@ -10,8 +10,8 @@ import xml.etree.ElementTree as ET
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
-
 from web_support import ROOT, ServerProcess, wait_for
+
 from server.routes.plots import DPI, paper_points, render
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -33,8 +33,11 @@ def submit(http, body, path="/jobs") -> dict:
 
 
 def finished(http, job_id) -> dict:
-    return wait_for(lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] == "completed" and j, 60,
-                    what=f"job {job_id} completed")
+    return wait_for(
+        lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] == "completed" and j,
+        60,
+        what=f"job {job_id} completed",
+    )
 
 
 @pytest.fixture(scope="module")
@@ -51,11 +54,23 @@ def service(tmp_path_factory):
     for job in [done] + paper_sweep["jobs"] + other_sweep["jobs"]:
         finished(http, job["id"])
     running = submit(http, {**SMALL, "duration": 300.0})  # 150 s: outlives the module; cancelled at the end
-    wait_for(lambda: (j := http.get(f"/jobs/{running['id']}").json())["status"] == "running"
-             and j["progress"]["step"] is not None, 30, what="long job running with a checkpoint")
+    wait_for(
+        lambda: (
+            (j := http.get(f"/jobs/{running['id']}").json())["status"] == "running"
+            and j["progress"]["step"] is not None
+        ),
+        30,
+        what="long job running with a checkpoint",
+    )
     queued = submit(http, SMALL)
-    yield {"http": http, "done": done["id"], "running": running["id"], "queued": queued["id"],
-           "paper_sweep": paper_sweep["id"], "other_sweep": other_sweep["id"]}
+    yield {
+        "http": http,
+        "done": done["id"],
+        "running": running["id"],
+        "queued": queued["id"],
+        "paper_sweep": paper_sweep["id"],
+        "other_sweep": other_sweep["id"],
+    }
     for job_id in (running["id"], queued["id"]):
         http.post(f"/jobs/{job_id}/cancel")
     http.close()
@@ -101,8 +116,11 @@ def test_running_job_plots_are_fresh_images(service):
         assert png_size(response.content) == size
         assert response.headers["cache-control"] == "no-store"
     first = http.get(f"/jobs/{job}/plots/snapshot.png").content
-    wait_for(lambda: http.get(f"/jobs/{job}/plots/snapshot.png").content != first, 20,
-             what="snapshot of a running job follows its newest frame")
+    wait_for(
+        lambda: http.get(f"/jobs/{job}/plots/snapshot.png").content != first,
+        20,
+        what="snapshot of a running job follows its newest frame",
+    )
     assert http.get(f"/jobs/{job}").json()["status"] == "running"
 
 
@@ -125,28 +143,35 @@ def test_concurrent_renders_are_identical(service):
     http, job = service["http"], service["done"]
     expected = http.get(f"/jobs/{job}/plots/viscosity.png").content
     with ThreadPoolExecutor(4) as pool:
-        got = list(pool.map(lambda kind: http.get(f"/jobs/{job}/plots/{kind}.png").content,
-                            ["viscosity", "energy", "viscosity", "snapshot", "viscosity", "energy"]))
+        got = list(
+            pool.map(
+                lambda kind: http.get(f"/jobs/{job}/plots/{kind}.png").content,
+                ["viscosity", "energy", "viscosity", "snapshot", "viscosity", "energy"],
+            )
+        )
     assert got[0] == got[2] == got[4] == expected
     assert png_size(got[1]) == SIZES["energy"] and png_size(got[3]) == SIZES["snapshot"]
 
 
-@pytest.mark.parametrize("path, status, words", [
-    ("/jobs/999999/plots/viscosity.png", 404, "999999"),
-    ("/jobs/0/plots/viscosity.png", 422, "job_id"),
-    ("/jobs/abc/plots/viscosity.png", 422, "job_id"),
-    ("/jobs/{done}/plots/pressure.png", 422, "kind"),
-    ("/jobs/{done}/plots/viscosity.jpg", 422, "fmt"),
-    ("/jobs/{done}/plots/snapshot.png?time=-1", 422, "time"),
-    ("/jobs/{done}/plots/snapshot.png?time=soon", 422, "time"),
-    ("/jobs/{done}/plots/snapshot.png?time=nan", 422, "time"),
-    ("/jobs/{done}/plots/viscosity.png?time=1", 422, "snapshot only"),
-    ("/jobs/{done}/plots/energy.png?width=10", 422, "width"),
-    ("/jobs/{queued}/plots/viscosity.png", 409, "no results yet"),
-    ("/sweeps/999999/plots/flow_curve.png", 404, "999999"),
-    ("/sweeps/{other_sweep}/plots/flow.png", 422, "kind"),
-    ("/sweeps/{other_sweep}/plots/flow_curve.png?near_field=true", 422, "near_field=true"),
-])
+@pytest.mark.parametrize(
+    "path, status, words",
+    [
+        ("/jobs/999999/plots/viscosity.png", 404, "999999"),
+        ("/jobs/0/plots/viscosity.png", 422, "job_id"),
+        ("/jobs/abc/plots/viscosity.png", 422, "job_id"),
+        ("/jobs/{done}/plots/pressure.png", 422, "kind"),
+        ("/jobs/{done}/plots/viscosity.jpg", 422, "fmt"),
+        ("/jobs/{done}/plots/snapshot.png?time=-1", 422, "time"),
+        ("/jobs/{done}/plots/snapshot.png?time=soon", 422, "time"),
+        ("/jobs/{done}/plots/snapshot.png?time=nan", 422, "time"),
+        ("/jobs/{done}/plots/viscosity.png?time=1", 422, "snapshot only"),
+        ("/jobs/{done}/plots/energy.png?width=10", 422, "width"),
+        ("/jobs/{queued}/plots/viscosity.png", 409, "no results yet"),
+        ("/sweeps/999999/plots/flow_curve.png", 404, "999999"),
+        ("/sweeps/{other_sweep}/plots/flow.png", 422, "kind"),
+        ("/sweeps/{other_sweep}/plots/flow_curve.png?near_field=true", 422, "near_field=true"),
+    ],
+)
 def test_bad_ids_and_parameters_are_problems(service, path, status, words):
     response = service["http"].get(path.format(**service))
     assert response.status_code == status, response.text
@@ -181,12 +206,28 @@ def _table2_rows():
 
 
 def test_paper_points_are_the_rows_of_table2():
-    base = {"n_particles": 25, "area_fraction": 0.4, "eps_ratio": 4.0, "cell_aspect": 1.0, "sheet_spacing": 16.0,
-            "shear": True}
-    for n, cell, aspect, near_field in [(25, "square", 1.0, False), (25, "square", 1.0, True),
-                                        (49, "square", 1.0, False), (50, "rect_2x1", 2.0, False)]:
-        rows = [r for r in _table2_rows() if int(r["n"]) == n and r["cell"] == cell
-                and r["near_field"] == ("yes" if near_field else "no") and math.isfinite(float(r["Ma"]))]
+    base = {
+        "n_particles": 25,
+        "area_fraction": 0.4,
+        "eps_ratio": 4.0,
+        "cell_aspect": 1.0,
+        "sheet_spacing": 16.0,
+        "shear": True,
+    }
+    for n, cell, aspect, near_field in [
+        (25, "square", 1.0, False),
+        (25, "square", 1.0, True),
+        (49, "square", 1.0, False),
+        (50, "rect_2x1", 2.0, False),
+    ]:
+        rows = [
+            r
+            for r in _table2_rows()
+            if int(r["n"]) == n
+            and r["cell"] == cell
+            and r["near_field"] == ("yes" if near_field else "no")
+            and math.isfinite(float(r["Ma"]))
+        ]
         points = paper_points({**base, "n_particles": n, "cell_aspect": aspect}, near_field)
         assert sorted(p["mason"] for p in points) == sorted(float(r["Ma"]) for r in rows)
         for row in rows:
@@ -195,6 +236,13 @@ def test_paper_points_are_the_rows_of_table2():
                 assert point[name] == {"mean": float(row[name]), "ci95": float(row[ci])}
     (point,) = [p for p in paper_points(base, False, ("chi_T",)) if p["mason"] == 0.01]
     assert point["chi_T"]["mean"] < 0  # Table IV: the ER part makes the first normal stress difference negative
-    for change in ({"area_fraction": 0.3}, {"eps_ratio": 2.0}, {"cell_aspect": 1.5}, {"sheet_spacing": 8.0},
-                   {"shear": False}, {"n_particles": 36}, {"n_particles": 49, "cell_aspect": 2.0}):
+    for change in (
+        {"area_fraction": 0.3},
+        {"eps_ratio": 2.0},
+        {"cell_aspect": 1.5},
+        {"sheet_spacing": 8.0},
+        {"shear": False},
+        {"n_particles": 36},
+        {"n_particles": 49, "cell_aspect": 2.0},
+    ):
         assert paper_points({**base, **change}, False) is None, change

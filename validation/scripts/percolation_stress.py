@@ -23,19 +23,24 @@ def _mean(values: np.ndarray) -> str:
 
 
 def main(paths: list[str]) -> None:
-    print(f"{'file':34s} {'frames':>6s} {'spanning':>8s} {'eta_H|span':>10s} {'eta_H|not':>9s} "
-          f"{'eta_ER|span':>11s} {'eta_ER|not':>10s}")
+    print(
+        f"{'file':34s} {'frames':>6s} {'spanning':>8s} {'eta_H|span':>10s} {'eta_H|not':>9s} "
+        f"{'eta_ER|span':>11s} {'eta_ER|not':>10s}"
+    )
     for path in paths:
         start = default_transient(read_config(path)["duration"])
         frames = read_trajectory(path, start=start)
         observables = read_observables(path, names=["eta_H", "eta_ER"], start=start)
         if not np.array_equal(frames["time"], observables["eta_H"]["time"]):
             raise SystemExit(f"{path}: frames and observables are not stored at the same times")
-        spanning = np.array([contact_clusters(p, box)["spanning"] == 1.0
-                             for p, box in zip(frames["positions"], frames["box"])])
+        spanning = np.array(
+            [contact_clusters(p, box)["spanning"] == 1.0 for p, box in zip(frames["positions"], frames["box"])]
+        )
         eta_h, eta_er = observables["eta_H"]["value"], observables["eta_ER"]["value"]
-        print(f"{path.rsplit('/', 1)[-1]:34s} {spanning.size:6d} {spanning.mean():8.2f} {_mean(eta_h[spanning]):>10s} "
-              f"{_mean(eta_h[~spanning])} {_mean(eta_er[spanning]):>11s} {_mean(eta_er[~spanning]):>10s}")
+        print(
+            f"{path.rsplit('/', 1)[-1]:34s} {spanning.size:6d} {spanning.mean():8.2f} {_mean(eta_h[spanning]):>10s} "
+            f"{_mean(eta_h[~spanning])} {_mean(eta_er[spanning]):>11s} {_mean(eta_er[~spanning]):>10s}"
+        )
 
 
 if __name__ == "__main__":

@@ -21,8 +21,9 @@ from ersim.simulation import run_simulation
 def main(xi_sat: float, path: str) -> None:
     exact = pair_resistance.correction_scalars
     pair_resistance.correction_scalars = lambda s: exact(np.maximum(np.atleast_1d(np.asarray(s, float)), 2.0 + xi_sat))
-    config = SimulationConfig(n_particles=25, area_fraction=0.4, mason=1e-3, initial="random", seed=1,
-                              duration=10.1, output_interval=0.01)
+    config = SimulationConfig(
+        n_particles=25, area_fraction=0.4, mason=1e-3, initial="random", seed=1, duration=10.1, output_interval=0.01
+    )
     run_simulation(config, path)
 
 
