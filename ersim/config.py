@@ -10,9 +10,20 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+import numpy as np
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    Strict,
+    StrictBool,
+    StrictInt,
+    field_validator,
+    model_validator,
+)
 
 #: Densest packing of equal disks in a plane, pi / (2 sqrt 3).
 CLOSE_PACKING_AREA_FRACTION = math.pi / (2.0 * math.sqrt(3.0))
@@ -23,29 +34,43 @@ NEAR_FIELD_EPS_RANGE = (1.0 / 40.0, 40.0)
 #: Largest system the service accepts (dense O(N^3) solves).
 MAX_PARTICLES = 2000
 
+#: Densest monolayer a random start places reliably: random sequential addition with a 0.05 a gap
+#: (ersim.geometry.random_monolayer) jams near phi_A = 0.55 and at 0.5 already fails for some seeds.
+RANDOM_START_MAX_AREA_FRACTION = 0.45
+
+
+def _finite(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"must be finite, got {value}")
+    return value
+
+
+#: A real number: an int or a float, never a boolean or a numeric string, never NaN or an infinity.
+FiniteFloat = Annotated[float, Strict(), BeforeValidator(_finite)]
+
 
 class SimulationConfig(BaseModel):
     """One simulation of the sheared ER monolayer (paper Section IV)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    n_particles: int = Field(25, ge=1, le=MAX_PARTICLES, description="number of spheres N in the cell")
-    area_fraction: float = Field(0.4, gt=0.0, description="phi_A = N pi a^2 / A, below close packing 0.9069")
-    eps_ratio: float = Field(4.0, gt=0.0, description="particle to fluid permittivity eps_p / eps")
-    mason: float | Literal["inf"] = Field(
+    n_particles: StrictInt = Field(25, ge=1, le=MAX_PARTICLES, description="number of spheres N in the cell")
+    area_fraction: FiniteFloat = Field(0.4, gt=0.0, description="phi_A = N pi a^2 / A, below close packing 0.9069")
+    eps_ratio: FiniteFloat = Field(4.0, gt=0.0, description="particle to fluid permittivity eps_p / eps")
+    mason: FiniteFloat | Literal["inf"] = Field(
         "inf", description='Mason number Ma = eta gamma_dot / (2 eps (beta E)^2) > 0, or "inf" for no field'
     )
-    near_field: bool = Field(False, description="include the exact two-sphere near-field electrostatics")
-    duration: float = Field(10.0, gt=0.0, le=1e4, description="simulated time [1/gamma_dot]")
-    seed: int = Field(0, ge=0, le=2**63 - 1, description="seed of the random initial configuration")
-    cell_aspect: float = Field(1.0, gt=0.0, le=16.0, description="L_x / L_y of the periodic cell")
-    sheet_spacing: float = Field(16.0, gt=2.0, le=1e3, description="distance between periodic sheets in z [a]")
-    output_interval: float = Field(0.05, gt=0.0, description="time between stored frames and observables")
-    shear: bool = Field(True, description="simple shear on (false: field-only run, paper Fig. 4)")
+    near_field: StrictBool = Field(False, description="include the exact two-sphere near-field electrostatics")
+    duration: FiniteFloat = Field(10.0, gt=0.0, le=1e4, description="simulated time [1/gamma_dot]")
+    seed: StrictInt = Field(0, ge=0, le=2**63 - 1, description="seed of the random initial configuration")
+    cell_aspect: FiniteFloat = Field(1.0, gt=0.0, le=16.0, description="L_x / L_y of the periodic cell")
+    sheet_spacing: FiniteFloat = Field(16.0, gt=2.0, le=1e3, description="distance between periodic sheets in z [a]")
+    output_interval: FiniteFloat = Field(0.05, gt=0.0, description="time between stored frames and observables")
+    shear: StrictBool = Field(True, description="simple shear on (false: field-only run, paper Fig. 4)")
     initial: Literal["random", "chained"] = Field(
         "random", description="random non-overlapping start, or chains formed by a field-only run"
     )
-    contact_gap: float = Field(
+    contact_gap: FiniteFloat = Field(
         1e-6,
         ge=1e-9,
         le=5e-2,
@@ -53,7 +78,7 @@ class SimulationConfig(BaseModel):
         "roughness scale (lubrication alone lets an attracted pair close to round-off); at Ma <= 1e-4 "
         "the rheology depends on it (README, Validation)",
     )
-    initial_positions: list[tuple[float, float, float]] | None = Field(
+    initial_positions: list[tuple[FiniteFloat, FiniteFloat, FiniteFloat]] | None = Field(
         None, description="explicit starting centres (N x 3) [a]; overrides `initial`"
     )
 
@@ -66,18 +91,16 @@ class SimulationConfig(BaseModel):
             raise ValueError('mason must be a positive number or the string "inf"')
         if isinstance(value, bool):
             raise ValueError("mason must be a number, not a boolean")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ValueError(f'mason must be finite, got {value}; use the string "inf" for no field')
         return value
 
     @field_validator("mason")
     @classmethod
     def _mason_positive(cls, value):
-        if value == "inf":
-            return value
-        if not (isinstance(value, (int, float)) and math.isfinite(value)):
-            raise ValueError('mason must be a finite positive number or "inf"')
-        if value <= 0.0:
+        if value != "inf" and value <= 0.0:
             raise ValueError(f'mason must be > 0 (got {value}); use "inf" for no field')
-        return float(value)
+        return value
 
     @field_validator("area_fraction")
     @classmethod
@@ -86,13 +109,6 @@ class SimulationConfig(BaseModel):
             raise ValueError(
                 f"area_fraction {value} is at or above close packing of disks ({CLOSE_PACKING_AREA_FRACTION:.4f})"
             )
-        return value
-
-    @field_validator("eps_ratio")
-    @classmethod
-    def _finite_eps(cls, value: float) -> float:
-        if not math.isfinite(value):
-            raise ValueError("eps_ratio must be finite")
         return value
 
     @model_validator(mode="after")
@@ -110,19 +126,55 @@ class SimulationConfig(BaseModel):
             )
         if self.mason != "inf" and self.eps_ratio == 1.0:
             raise ValueError('eps_ratio = 1 means the spheres are not polarised: use mason = "inf" for no field')
-        if self.initial_positions is not None:
-            if len(self.initial_positions) != self.n_particles:
-                raise ValueError(
-                    f"initial_positions has {len(self.initial_positions)} rows but n_particles is {self.n_particles}"
-                )
-            if not all(math.isfinite(c) for row in self.initial_positions for c in row):
-                raise ValueError("initial_positions contains NaN or infinite coordinates")
+        if self.initial_positions is not None and len(self.initial_positions) != self.n_particles:
+            raise ValueError(
+                f"initial_positions has {len(self.initial_positions)} rows but n_particles is {self.n_particles}"
+            )
         return self
+
+    def start_problems(self) -> dict[str, str]:
+        """Why this run would fail at its start, by field (empty when it can start): a random start above
+        RANDOM_START_MAX_AREA_FRACTION, or ``initial_positions`` off the plane z = 0, outside the primary
+        cell [0, L_x) x [0, L_y) or overlapping (periodic images included).
+
+        Kept out of validation so that stored configs of earlier runs stay readable.
+        """
+        from ersim.geometry import check_no_overlap, monolayer_cell, sheared_lattice
+
+        if self.initial_positions is None:
+            if self.area_fraction > RANDOM_START_MAX_AREA_FRACTION:
+                return {
+                    "area_fraction": f"a random start reaches area_fraction <= {RANDOM_START_MAX_AREA_FRACTION} "
+                    f"(random sequential addition jams near 0.55); got {self.area_fraction}: "
+                    "give initial_positions for denser monolayers"
+                }
+            return {}
+        lx, ly = monolayer_cell(self.n_particles, self.area_fraction, self.cell_aspect)
+        positions = np.asarray(self.initial_positions, dtype=np.float64)
+        x, y, z = positions.T
+        outside = np.flatnonzero((x < 0.0) | (x >= lx) | (y < 0.0) | (y >= ly) | (z != 0.0))
+        if outside.size:
+            return {
+                "initial_positions": f"rows {outside[:10].tolist()} lie outside the cell: centres need "
+                f"0 <= x < {lx:.6g}, 0 <= y < {ly:.6g} (L_x, L_y of n_particles, area_fraction, cell_aspect) "
+                "and z = 0 (the monolayer plane)"
+            }
+        try:
+            check_no_overlap(positions, sheared_lattice(lx, ly, self.sheet_spacing))
+        except ValueError as exc:
+            return {"initial_positions": f"{exc} (centre distances must be >= 2 a)"}
+        return {}
 
     @property
     def mason_number(self) -> float:
         """Ma as a float (math.inf for no field)."""
         return math.inf if self.mason == "inf" else float(self.mason)
+
+    @property
+    def n_frames(self) -> int:
+        """Frames a run stores: t = 0, output_interval, ... and t = duration (ersim.simulation's output times)."""
+        n_out = math.floor(self.duration / self.output_interval + 1e-9)
+        return n_out + 1 + (self.duration - n_out * self.output_interval > 1e-9 * self.duration)
 
     @property
     def has_field(self) -> bool:

@@ -20,12 +20,17 @@ def load_config(path: str) -> SimulationConfig:
     except OSError as exc:
         raise SystemExit(f"ersim: cannot read {path}: {exc.strerror}") from None
     try:
-        return SimulationConfig.model_validate(json.loads(text))
-    except json.JSONDecodeError as exc:
+        config = SimulationConfig.model_validate(json.loads(text))
+    except (ValueError, RecursionError) as exc:
+        if isinstance(exc, ValidationError):
+            lines = [f"  {'.'.join(str(p) for p in err['loc']) or '(config)'}: {err['msg']}" for err in exc.errors()]
+            raise SystemExit(f"ersim: invalid config {path}:\n" + "\n".join(lines)) from None
         raise SystemExit(f"ersim: {path} is not valid JSON: {exc}") from None
-    except ValidationError as exc:
-        lines = [f"  {'.'.join(str(p) for p in err['loc']) or '(config)'}: {err['msg']}" for err in exc.errors()]
-        raise SystemExit(f"ersim: invalid config {path}:\n" + "\n".join(lines)) from None
+    problems = config.start_problems()
+    if problems:
+        lines = [f"  {name}: {message}" for name, message in problems.items()]
+        raise SystemExit(f"ersim: config {path} cannot start:\n" + "\n".join(lines))
+    return config
 
 
 class ProgressBar:

@@ -10,8 +10,9 @@ from fastapi.openapi.utils import get_openapi
 from ersim import __version__
 from ersim.config import SimulationConfig
 from server import errors
+from server.guard import RequestGuard
 from server.routes import dashboard, health, jobs, plots, sweeps
-from server.schemas import JobCreate
+from server.schemas import JobCreate, SweepCreate
 from server.settings import Settings
 from server.store import JobStore, make_engine
 
@@ -48,11 +49,13 @@ def create_app(settings: Settings | None = None, store: JobStore | None = None) 
                 return errors.problem(401, "missing or wrong X-API-Key header", headers={"WWW-Authenticate": "ApiKey"})
             return await call_next(request)
 
+    app.add_middleware(RequestGuard, settings=settings)  # added last, so it runs first (before the API key)
+
     def openapi() -> dict:
         if app.openapi_schema is None:
             schema = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
             components = schema.setdefault("components", {}).setdefault("schemas", {})
-            for model in (SimulationConfig, JobCreate):
+            for model in (SimulationConfig, JobCreate, SweepCreate):
                 model_schema = model.model_json_schema(ref_template="#/components/schemas/{model}")
                 components.update(model_schema.pop("$defs", {}))
                 components[model.__name__] = model_schema

@@ -17,7 +17,15 @@ from server.settings import Settings
 log = logging.getLogger("ersim.serve")
 
 #: Settings a worker process inherits from ``ersim serve`` (as ERSIM_* environment variables).
-WORKER_SETTINGS = ("runner", "lease_seconds", "heartbeat_seconds", "poll_seconds", "max_attempts", "listen")
+WORKER_SETTINGS = (
+    "runner",
+    "lease_seconds",
+    "heartbeat_seconds",
+    "poll_seconds",
+    "max_attempts",
+    "listen",
+    "max_job_seconds",
+)
 
 
 class WorkerSupervisor:

@@ -6,9 +6,9 @@ import datetime as dt
 import math
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, StrictStr
 
-from ersim.config import SimulationConfig
+from ersim.config import FiniteFloat, SimulationConfig
 from ersim.io import OBSERVABLE_NAMES as ALL_OBSERVABLE_NAMES
 from ersim.io import SUMMARY_NAMES
 from ersim.rheology.microstructure import STRUCTURE_NAMES
@@ -28,9 +28,9 @@ class JobCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     config: SimulationConfig
-    priority: int = Field(0, ge=-1000, le=1000, description="higher runs first; ties run oldest first")
-    name: str | None = Field(None, max_length=200, description="free label")
-    max_attempts: int | None = Field(None, ge=1, le=100, description="bound on claims (default: server setting)")
+    priority: StrictInt = Field(0, ge=-1000, le=1000, description="higher runs first; ties run oldest first")
+    name: StrictStr | None = Field(None, max_length=200, description="free label")
+    max_attempts: StrictInt | None = Field(None, ge=1, le=100, description="bound on claims (default: server setting)")
 
 
 class Progress(BaseModel):
@@ -140,12 +140,12 @@ class SweepCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     base: SimulationConfig = Field(description="config shared by every case (its mason is replaced)")
-    mason: list[float | Literal["inf"]] = Field(min_length=1, max_length=200, description="Mason numbers")
-    near_field: bool | Literal["both"] | None = Field(
+    mason: list[FiniteFloat | Literal["inf"]] = Field(min_length=1, max_length=200, description="Mason numbers")
+    near_field: StrictBool | Literal["both"] | None = Field(
         None, description='true, false, "both" (two jobs per Ma), or null for the base config\'s value'
     )
-    priority: int = Field(0, ge=-1000, le=1000)
-    name: str | None = Field(None, max_length=200)
+    priority: StrictInt = Field(0, ge=-1000, le=1000)
+    name: StrictStr | None = Field(None, max_length=200)
 
 
 class FlowPoint(BaseModel):

@@ -13,6 +13,11 @@ DEFAULT_RUNNER = "ersim.simulation:run_simulation"
 #: The results directory inside the data directory (what the server serves from).
 RESULTS_SUBDIR = "results"
 
+#: Bind addresses that listen on every interface (the Host allow-list then defaults to any host).
+WILDCARD_ADDRESSES = frozenset({"0.0.0.0", "::", ""})
+#: Names of this machine a local client may use in the Host header.
+LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1"})
+
 
 class Settings(BaseSettings):
     """Server and worker settings; every field can be set as ``ERSIM_<FIELD>`` (e.g. ``ERSIM_DATA_DIR``)."""
@@ -50,6 +55,21 @@ class Settings(BaseSettings):
     max_trajectory_frames: int = Field(1000, ge=1, description="cap on frames per trajectory request")
     max_trajectory_values: int = Field(3_000_000, ge=1, description="cap on coordinates per trajectory request")
     max_series_points: int = Field(1_000_000, ge=1, description="cap on points per observables request")
+    max_frames: int = Field(
+        1_000_000, ge=1, description="cap on the frames a job stores (duration / output_interval + 1), at submission"
+    )
+    max_job_seconds: float = Field(
+        7 * 86400.0,
+        gt=0.0,
+        description="wall-clock limit of a job, from its first start; a worker checks it at every checkpoint "
+        "and ends a job past it as failed",
+    )
+    max_body_bytes: int = Field(1 << 20, ge=1, description="largest request body; larger ones get 413 unread")
+    allowed_hosts: str | None = Field(
+        None,
+        description="comma-separated host names the Host header may carry, or * for any (DNS-rebinding guard); "
+        "default: the bind address and localhost (any when bound to 0.0.0.0 or ::)",
+    )
 
     @model_validator(mode="after")
     def _heartbeat_within_lease(self) -> Settings:
@@ -58,6 +78,16 @@ class Settings(BaseSettings):
                 f"heartbeat_seconds ({self.heartbeat_seconds}) must be shorter than lease_seconds ({self.lease_seconds})"
             )
         return self
+
+    @property
+    def resolved_allowed_hosts(self) -> frozenset[str] | None:
+        """Host names (lower case, no port) a request may address; None: any."""
+        if self.allowed_hosts is not None:
+            names = {name.strip().lower().strip("[]") for name in self.allowed_hosts.split(",") if name.strip()}
+            return None if "*" in names else frozenset(names)
+        if self.host in WILDCARD_ADDRESSES:
+            return None
+        return frozenset({self.host.lower().strip("[]"), *LOOPBACK_NAMES})
 
     @property
     def resolved_database_url(self) -> str:

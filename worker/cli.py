@@ -94,6 +94,7 @@ def main(argv: list[str] | None = None) -> int:
         lease_seconds=settings.lease_seconds,
         heartbeat_seconds=settings.heartbeat_seconds,
         poll_seconds=settings.poll_seconds,
+        max_job_seconds=settings.max_job_seconds,
         waiter=make_waiter(url, settings.poll_seconds, settings.lease_seconds, settings.listen),
         parent_pid=args.parent_pid,
     )

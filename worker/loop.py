@@ -20,6 +20,11 @@ the checkpoint's position (step, time, fraction) in the database. So a reader on
 a position in the database finds at least that much in the file, and never a half-written checkpoint
 (the writer's two checkpoint slots, see ``ersim.io.h5md``).
 
+A run that raises is tried again (up to the job's ``max_attempts``) only when the error may pass: input/output
+and memory errors and transient database errors (:func:`is_retryable`); any other error (a ValueError of the
+model) fails the job at once. A job running longer than ``max_job_seconds`` since its first start
+(``ERSIM_MAX_JOB_SECONDS``) is stopped at its next checkpoint and fails, saying so.
+
 A database that is briefly unreachable (restart, failover, dropped connection) is ridden out: lease
 heartbeats retry at their interval, and the write that records a job's outcome is retried until it
 lands (``outcome_retry_seconds``), so the job is neither lost nor run again.
@@ -27,6 +32,7 @@ lands (``outcome_retry_seconds``), so the job is neither lost nor run again.
 
 from __future__ import annotations
 
+import datetime as dt
 import fcntl
 import importlib
 import logging
@@ -63,6 +69,15 @@ def riding_out_transient(what: str):
         if not is_transient(exc):
             raise
         log.warning("%s failed (%s); retrying", what, exc.orig)
+
+
+def is_retryable(exc: BaseException) -> bool:
+    """Whether a run that raised ``exc`` may succeed when run again: input/output and memory errors (a full
+    or flaky disk, a dropped network filesystem) and transient database errors. Anything else (a
+    ValueError of the model, a bug) fails the same way every time."""
+    if isinstance(exc, DBAPIError):
+        return is_transient(exc)
+    return isinstance(exc, (OSError, MemoryError))
 
 
 class EngineUnavailable(RuntimeError):
@@ -157,6 +172,7 @@ class Worker:
         poll_seconds: float = 1.0,
         waiter=None,
         outcome_retry_seconds: float = 600.0,
+        max_job_seconds: float | None = None,
         worker_id: str | None = None,
         parent_pid: int | None = None,
     ):
@@ -170,6 +186,7 @@ class Worker:
         self.lease_seconds, self.heartbeat_seconds, self.poll_seconds = lease_seconds, heartbeat_seconds, poll_seconds
         self.waiter = waiter or PollWaiter(poll_seconds)
         self.outcome_retry_seconds = outcome_retry_seconds
+        self.max_job_seconds = max_job_seconds
         self.id = worker_id or f"{socket.gethostname()}:{os.getpid()}:{secrets.token_hex(3)}"
         self.parent_pid = parent_pid
         self.stop_event = threading.Event()
@@ -255,17 +272,36 @@ class Worker:
             self.current_job_id = None
         return True
 
+    def _over_time(self, job: ClaimedJob) -> str | None:
+        """The failure reason of a job past ``max_job_seconds`` of wall clock since its first start, else None."""
+        if self.max_job_seconds is None:
+            return None
+        ran = (dt.datetime.now(dt.timezone.utc) - job.started_at).total_seconds()
+        if ran <= self.max_job_seconds:
+            return None
+        return (
+            f"run time limit exceeded: the job has run {ran:.0f} s since its first start, the limit is "
+            f"{self.max_job_seconds:g} s (ERSIM_MAX_JOB_SECONDS)"
+        )
+
+    def _fail_for_good(self, job: ClaimedJob, error: str) -> None:
+        if not self._persist(
+            f"job {job.id} failure", lambda: self.store.fail(job.id, job.lease_token, error, retryable=False)
+        ):
+            log.warning("job %s: lease lost before its failure could be recorded", job.id)
+        log.error("job %s failed: %s", job.id, error)
+
     def _run_claimed(self, job: ClaimedJob, lease: _LeaseKeeper) -> None:
         path = resolve_result_path(self.results_dir, job.result_path)
         try:
             runner = self._runner or load_runner(self._runner_path)
             config = SimulationConfig.model_validate(job.config)
         except Exception as exc:
-            error = f"{type(exc).__name__}: {exc}"
-            self._persist(
-                f"job {job.id} failure", lambda: self.store.fail(job.id, job.lease_token, error, retryable=False)
-            )
-            log.error("job %s failed: %s", job.id, exc)
+            self._fail_for_good(job, f"{type(exc).__name__}: {exc}")
+            return
+        over_time = self._over_time(job)
+        if over_time:
+            self._fail_for_good(job, over_time)
             return
 
         def keep_going() -> bool:
@@ -273,6 +309,7 @@ class Worker:
 
         def on_checkpoint(progress) -> bool:
             """Publish the position of the checkpoint the runner has just written and fsynced."""
+            nonlocal over_time
             # on a transient error the progress is recorded at the next checkpoint; the lease thread retries
             with riding_out_transient(f"job {job.id}: progress record"):
                 lease.record(
@@ -285,7 +322,8 @@ class Worker:
                         fraction=float(progress.fraction),
                     )
                 )
-            return keep_going()
+            over_time = self._over_time(job)
+            return keep_going() and not over_time
 
         with exclusive_file_lock(path.with_name(path.name + ".lock"), keep_going) as locked:
             if not locked:
@@ -295,10 +333,16 @@ class Worker:
                 progress = runner(config, path, resume=True, on_checkpoint=on_checkpoint)
             except Exception as exc:
                 detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+                if not is_retryable(exc):
+                    self._fail_for_good(job, detail)
+                    return
                 log.error("job %s raised: %s", job.id, detail)
                 if not self._persist(f"job {job.id} failure", lambda: self.store.fail(job.id, job.lease_token, detail)):
                     log.warning("job %s: lease lost before its failure could be recorded", job.id)
                 return
+        if over_time and not progress.finished and lease.state == LeaseState.held:
+            self._fail_for_good(job, over_time)
+            return
         self._settle(job, lease, finished=bool(progress.finished))
 
     def _settle(self, job: ClaimedJob, lease: _LeaseKeeper, finished: bool) -> None:

@@ -2,18 +2,19 @@
 
 from __future__ import annotations
 
-import json
+import re
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse
-from pydantic import ValidationError
+from pydantic import BeforeValidator, ValidationError
 
 from ersim.config import SimulationConfig
 from server import results
 from server.deps import get_settings, get_store
 from server.errors import PROBLEM_JSON, ApiError, unprocessable, validation_errors
+from server.guard import parse_json
 from server.schemas import (
     OBSERVABLE_NAMES,
     RHEOLOGY_NAMES,
@@ -49,11 +50,18 @@ def problem_responses(*codes: int) -> dict:
     return {code: {"model": Problem, "content": {PROBLEM_JSON: {}}} for code in codes}
 
 
+def decimal_digits(value):
+    """Ids in paths and cursors are plain decimal digits (not ``+1``, ``1_0`` or `` 1``)."""
+    if isinstance(value, str) and not re.fullmatch(r"[0-9]+", value):
+        raise ValueError("must be a positive whole number written in decimal digits only")
+    return value
+
+
 StoreDep = Annotated[JobStore, Depends(get_store)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 TimeQuery = Annotated[float | None, Query(ge=-1e12, le=1e12, description="simulated time")]
 StrideQuery = Annotated[int, Query(ge=1, le=MAX_STRIDE, description="keep every stride-th sample")]
-JobId = Annotated[int, Path(ge=1, le=MAX_ID, description="job id")]
+JobId = Annotated[int, BeforeValidator(decimal_digits), Path(ge=1, le=MAX_ID, description="job id")]
 
 
 def load_job(store: JobStore, job_id: int) -> Job:
@@ -63,12 +71,26 @@ def load_job(store: JobStore, job_id: int) -> Job:
         raise ApiError(404, str(exc)) from exc
 
 
+def config_problems(config: SimulationConfig, settings: Settings, prefix: tuple[str, ...]) -> list[dict]:
+    """Errors of a valid config this server would accept only to fail later: the frame cap
+    (``ERSIM_MAX_FRAMES``) and a start that cannot be made (SimulationConfig.start_problems)."""
+    problems = {}
+    if config.n_frames > settings.max_frames:
+        problems["output_interval"] = (
+            f"{config.n_frames} frames (duration / output_interval + 1) exceed the limit of {settings.max_frames} "
+            "(ERSIM_MAX_FRAMES); use a larger output_interval"
+        )
+    else:
+        problems.update(config.start_problems())
+    return [
+        {"field": ".".join([*prefix, name]), "loc": [*prefix, name], "msg": message, "type": "value_error"}
+        for name, message in problems.items()
+    ]
+
+
 def _parse_submission(raw: bytes, settings: Settings) -> JobCreate:
     """A JobCreate from a body that is either ``{"config": ..., ...}`` or a bare SimulationConfig."""
-    try:
-        body = json.loads(raw)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ApiError(400, f"request body is not valid JSON: {exc}") from exc
+    body = parse_json(raw)
     if not isinstance(body, dict):
         raise unprocessable([{"field": "body", "loc": ["body"], "msg": "expected a JSON object", "type": "dict_type"}])
     try:
@@ -78,6 +100,9 @@ def _parse_submission(raw: bytes, settings: Settings) -> JobCreate:
             submission = JobCreate(config=SimulationConfig.model_validate(body))
     except ValidationError as exc:
         raise unprocessable(validation_errors(exc.errors(include_url=False, include_context=False), ("body",))) from exc
+    problems = config_problems(submission.config, settings, ("body", "config") if "config" in body else ("body",))
+    if problems:
+        raise unprocessable(problems)
     if submission.max_attempts is None:
         submission = submission.model_copy(update={"max_attempts": settings.max_attempts})
     return submission
@@ -118,7 +143,7 @@ SUBMIT_BODY = {
     openapi_extra=SUBMIT_BODY,
     responses={
         200: {"model": JobPublic, "description": "existing job of this Idempotency-Key"},
-        **problem_responses(400, 409, 422),
+        **problem_responses(400, 409, 413, 415, 422),
     },
     summary="Queue a simulation (body: a SimulationConfig, or {config, priority, name, max_attempts})",
 )
@@ -127,9 +152,9 @@ async def submit_job(
     response: Response,
     store: StoreDep,
     settings: SettingsDep,
-    idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
+    idempotency_key: Annotated[str | None, Header(min_length=1, max_length=200)] = None,
 ):
-    submission = _parse_submission(await request.body(), settings)
+    submission = await run_in_threadpool(_parse_submission, await request.body(), settings)
     try:
         job, created = await run_in_threadpool(
             store.submit,
@@ -152,7 +177,11 @@ def list_jobs(
     settings: SettingsDep,
     status: Annotated[list[JobStatus] | None, Query(description="repeat to allow several")] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 50,
-    cursor: Annotated[int | None, Query(ge=1, le=MAX_ID, description="next_cursor of the previous page")] = None,
+    cursor: Annotated[
+        int | None,
+        BeforeValidator(decimal_digits),
+        Query(ge=1, le=MAX_ID, description="next_cursor of the previous page"),
+    ] = None,
 ):
     limit = min(limit, settings.max_page_size)
     jobs = store.list([s.value for s in status] if status else None, limit=limit + 1, before_id=cursor)

@@ -13,10 +13,11 @@ import threading
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Path, Query, Response
+from pydantic import BeforeValidator
 
 from server import results
 from server.errors import ApiError, unprocessable
-from server.routes.jobs import MAX_ID, JobId, SettingsDep, StoreDep, load_job, problem_responses
+from server.routes.jobs import MAX_ID, JobId, SettingsDep, StoreDep, decimal_digits, load_job, problem_responses
 from server.store.models import Job, Sweep
 from server.store.queue import JobNotFound
 
@@ -198,7 +199,7 @@ def sweep_points(sweep: Sweep, data_dir, near_field: bool) -> list[dict]:
     "paper Figs. 5-6) or normal stresses (Fig. 15), with Table II overlaid for the paper's cases",
 )
 def sweep_plot(
-    sweep_id: Annotated[int, Path(ge=1, le=MAX_ID, description="sweep id")],
+    sweep_id: Annotated[int, BeforeValidator(decimal_digits), Path(ge=1, le=MAX_ID, description="sweep id")],
     kind: Literal["flow_curve", "normal_stress"],
     fmt: Format,
     store: StoreDep,

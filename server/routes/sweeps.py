@@ -4,14 +4,17 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Path, Response
-from pydantic import ValidationError
+from fastapi import APIRouter, Path, Request, Response
+from fastapi.concurrency import run_in_threadpool
+from pydantic import BeforeValidator, ValidationError
 
 from ersim.config import SimulationConfig
 from server import results
 from server.errors import ApiError, unprocessable, validation_errors
-from server.routes.jobs import MAX_ID, SettingsDep, StoreDep, problem_responses
+from server.guard import parse_json
+from server.routes.jobs import MAX_ID, SettingsDep, StoreDep, config_problems, decimal_digits, problem_responses
 from server.schemas import Estimate, FlowPoint, SweepCreate, SweepOut, finite_or_none, sweep_public
+from server.settings import Settings
 from server.store.models import JobStatus
 from server.store.queue import JobNotFound
 
@@ -68,23 +71,50 @@ def _flow_curve(sweep, data_dir) -> list[FlowPoint]:
     return sorted(points, key=lambda p: (float(p.mason), p.near_field))
 
 
+def _parse_sweep(raw: bytes, settings: Settings) -> tuple[SweepCreate, list[SimulationConfig]]:
+    """The sweep request of a body and its case configs; 400 or 422 naming what is wrong."""
+    try:
+        body = SweepCreate.model_validate(parse_json(raw))
+    except ValidationError as exc:
+        raise unprocessable(validation_errors(exc.errors(include_url=False, include_context=False), ("body",))) from exc
+    problems = config_problems(body.base, settings, ("body", "base"))
+    if problems:
+        raise unprocessable(problems)
+    return body, _cases(body)
+
+
+SWEEP_BODY = {
+    "requestBody": {
+        "required": True,
+        "content": {"application/json": {"schema": {"$ref": "#/components/schemas/SweepCreate"}}},
+    }
+}
+
+
 @router.post(
     "",
     status_code=202,
     response_model=SweepOut,
-    responses=problem_responses(422),
+    openapi_extra=SWEEP_BODY,
+    responses=problem_responses(400, 413, 415, 422),
     summary="Queue one job per Mason number (optionally with and without near-field electrostatics)",
 )
-def create_sweep(body: SweepCreate, response: Response, store: StoreDep, settings: SettingsDep):
-    sweep = store.create_sweep(
-        body.base.model_dump(mode="json"),
-        _cases(body),
-        name=body.name,
-        priority=body.priority,
-        max_attempts=settings.max_attempts,
-    )
-    response.headers["Location"] = f"/sweeps/{sweep.id}"
-    return sweep_public(sweep, _flow_curve(sweep, settings.data_dir))
+async def create_sweep(request: Request, response: Response, store: StoreDep, settings: SettingsDep):
+    body, cases = await run_in_threadpool(_parse_sweep, await request.body(), settings)
+
+    def create() -> SweepOut:
+        sweep = store.create_sweep(
+            body.base.model_dump(mode="json"),
+            cases,
+            name=body.name,
+            priority=body.priority,
+            max_attempts=settings.max_attempts,
+        )
+        return sweep_public(sweep, _flow_curve(sweep, settings.data_dir))
+
+    created = await run_in_threadpool(create)
+    response.headers["Location"] = f"/sweeps/{created.id}"
+    return created
 
 
 @router.get(
@@ -93,7 +123,11 @@ def create_sweep(body: SweepCreate, response: Response, store: StoreDep, setting
     responses=problem_responses(404),
     summary="The sweep's jobs and its flow curve (eta_T +- CI against Ma) so far",
 )
-def get_sweep(sweep_id: Annotated[int, Path(ge=1, le=MAX_ID)], store: StoreDep, settings: SettingsDep):
+def get_sweep(
+    sweep_id: Annotated[int, BeforeValidator(decimal_digits), Path(ge=1, le=MAX_ID)],
+    store: StoreDep,
+    settings: SettingsDep,
+):
     try:
         sweep = store.get_sweep(sweep_id)
     except JobNotFound as exc:

@@ -18,6 +18,7 @@ The same statements run on SQLite and PostgreSQL (``server.store.db`` holds what
 
 from __future__ import annotations
 
+import datetime as dt
 import secrets
 from dataclasses import dataclass
 from enum import Enum
@@ -70,6 +71,7 @@ class ClaimedJob:
     result_path: str
     attempts: int
     reclaimed: bool
+    started_at: dt.datetime  # the job's first start (its run time limit counts from here)
 
 
 def result_path_for(job_id: int) -> str:
@@ -95,13 +97,14 @@ class JobStore:
         idempotency_key: str | None = None,
         max_attempts: int = 3,
     ) -> tuple[Job, bool]:
-        """Queue a job; returns ``(job, created)``. An existing ``idempotency_key`` with the same config
-        returns that job with ``created = False``; with another config raises IdempotencyConflict."""
+        """Queue a job; returns ``(job, created)``. An existing ``idempotency_key`` with the same config and
+        options returns that job with ``created = False``; with another config, priority, name or
+        max_attempts raises IdempotencyConflict."""
         config_hash = config.config_hash()
         if idempotency_key is not None:
             existing = self._by_idempotency_key(idempotency_key)
             if existing is not None:
-                return self._check_idempotent(existing, config_hash), False
+                return self._check_idempotent(existing, config_hash, priority, name, max_attempts), False
         job = Job(
             name=name,
             priority=priority,
@@ -122,13 +125,23 @@ class JobStore:
             existing = self._by_idempotency_key(idempotency_key)  # lost a race with the same key
             if existing is None:
                 raise
-            return self._check_idempotent(existing, config_hash), False
+            return self._check_idempotent(existing, config_hash, priority, name, max_attempts), False
         return job, True
 
     @staticmethod
-    def _check_idempotent(job: Job, config_hash: str) -> Job:
+    def _check_idempotent(job: Job, config_hash: str, priority: int, name: str | None, max_attempts: int) -> Job:
+        """The job of a repeated Idempotency-Key, when the request is the same; else IdempotencyConflict."""
         if job.config_hash != config_hash:
             raise IdempotencyConflict(f"Idempotency-Key already used for job {job.id} with a different config")
+        for option, stored, given in (
+            ("priority", job.priority, priority),
+            ("name", job.name, name),
+            ("max_attempts", job.max_attempts, max_attempts),
+        ):
+            if stored != given:
+                raise IdempotencyConflict(
+                    f"Idempotency-Key already used for job {job.id} with a different {option} ({stored!r}, not {given!r})"
+                )
         return job
 
     def _by_idempotency_key(self, key: str) -> Job | None:
@@ -263,7 +276,7 @@ class JobStore:
                     lost_leases=Job.lost_leases + case((Job.status == RUNNING, 1), else_=0),
                     started_at=func.coalesce(Job.started_at, now),
                 )
-                .returning(Job.id, Job.config, Job.result_path, Job.attempts, Job.lost_leases)
+                .returning(Job.id, Job.config, Job.result_path, Job.attempts, Job.lost_leases, Job.started_at)
             ).one_or_none()
         if row is None:
             return None
@@ -274,6 +287,7 @@ class JobStore:
             result_path=row.result_path,
             attempts=row.attempts,
             reclaimed=row.lost_leases > 0,
+            started_at=row.started_at,
         )
 
     def _fenced(self, job_id: int, token: str):

@@ -16,6 +16,8 @@ toy_runner = pytest.importorskip("toy_runner")
 
 SMALL = {"n_particles": 5, "duration": 2.0, "output_interval": 0.1, "seed": 3}
 LONG = {"n_particles": 5, "duration": 100.0, "output_interval": 0.1}  # 1000 outputs, ~20 s with the delay
+PAIR = {"n_particles": 2, "area_fraction": 0.05, "duration": 1.0, "output_interval": 0.1}  # a cell 11.2 a wide
+JSON = {"content-type": "application/json"}
 
 
 @pytest.fixture(scope="module")
@@ -133,6 +135,11 @@ def test_envelope_priority_name_and_idempotency(http):
     assert again.status_code == 200 and again.json()["id"] == job["id"]
     clash = http.post("/jobs", json={**SMALL, "seed": 12}, headers={"Idempotency-Key": "run-11"})
     assert clash.status_code == 409 and "different config" in clash.json()["detail"]
+    for option, value in (("priority", 4), ("name", "other"), ("max_attempts", 1)):
+        clash = http.post("/jobs", json={**body, option: value}, headers={"Idempotency-Key": "run-11"})
+        assert clash.status_code == 409 and f"different {option}" in clash.json()["detail"], clash.text
+    bare = http.post("/jobs", json=body["config"], headers={"Idempotency-Key": "run-11"})
+    assert bare.status_code == 409 and "different priority (3, not 0)" in bare.json()["detail"]
     wait_status(http, job["id"], {"completed"})
 
 
@@ -258,6 +265,62 @@ BAD_REQUESTS = [
     ("post", "/sweeps", {"json": {"base": SMALL, "mason": [0.1, -2.0]}}, 422, "body.mason.1"),
     ("get", "/jobs", {"params": {"cursor": "abc"}}, 422, "query.cursor"),
     ("get", "/jobs", {"params": {"status": "sleeping"}}, 422, "query.status"),
+    # strict types: booleans and numeric strings are not numbers, NaN and infinities are not finite
+    (
+        "post",
+        "/jobs",
+        {"json": {**SMALL, "n_particles": True}},
+        422,
+        "body.n_particles: Input should be a valid integer",
+    ),
+    ("post", "/jobs", {"json": {**SMALL, "duration": "3"}}, 422, "body.duration: Input should be a valid number"),
+    ("post", "/jobs", {"json": {**SMALL, "shear": "yes"}}, 422, "body.shear: Input should be a valid boolean"),
+    ("post", "/jobs", {"json": {"config": SMALL, "priority": True}}, 422, "body.priority"),
+    ("post", "/jobs", {"json": {"config": SMALL, "max_attempts": "2"}}, 422, "body.max_attempts"),
+    ("post", "/sweeps", {"json": {"base": SMALL, "mason": [True]}}, 422, "body.mason.0"),
+    ("post", "/sweeps", {"json": {"base": SMALL, "mason": [0.1], "near_field": 1}}, 422, "body.near_field"),
+    (
+        "post",
+        "/jobs",
+        {"content": b'{"duration": NaN}', "headers": JSON},
+        422,
+        "body.duration: Value error, must be finite",
+    ),
+    ("post", "/jobs", {"content": b'{"area_fraction": Infinity}', "headers": JSON}, 422, "must be finite"),
+    ("post", "/jobs", {"content": b'{"mason": -Infinity}', "headers": JSON}, 422, "mason must be finite"),
+    ("get", "/jobs/1_0", {}, 422, "path.job_id: Value error, must be a positive whole number"),
+    ("get", "/jobs/+1", {}, 422, "path.job_id"),
+    ("get", "/jobs/1_0/rheology", {}, 422, "path.job_id"),
+    ("get", "/sweeps/+1", {}, 422, "path.sweep_id"),
+    ("get", "/jobs", {"params": {"cursor": "1_000"}}, 422, "query.cursor"),
+    ("post", "/jobs", {"json": SMALL, "headers": {"Idempotency-Key": ""}}, 422, "header.idempotency-key"),
+    # bounded cost: what could only fail later is refused at submission
+    ("post", "/jobs", {"json": {**SMALL, "duration": 0.5, "output_interval": 1e-9}}, 422, "ERSIM_MAX_FRAMES"),
+    ("post", "/jobs", {"json": {**SMALL, "area_fraction": 0.9}}, 422, "body.area_fraction: a random start reaches"),
+    ("post", "/jobs", {"json": {"config": {**SMALL, "area_fraction": 0.6}}}, 422, "body.config.area_fraction"),
+    (
+        "post",
+        "/sweeps",
+        {"json": {"base": {**SMALL, "area_fraction": 0.9}, "mason": [1]}},
+        422,
+        "body.base.area_fraction",
+    ),
+    ("post", "/jobs", {"json": {**PAIR, "initial_positions": [[5, 5, 0], [5, 6, 0]]}}, 422, "spheres overlap: 0 and 1"),
+    ("post", "/jobs", {"json": {**PAIR, "initial_positions": [[5, 5, 0], [5, 60, 0]]}}, 422, "rows [1] lie outside"),
+    ("post", "/jobs", {"json": {**PAIR, "initial_positions": [[5, 5, 0], [5, 8, 1]]}}, 422, "z = 0"),
+    # request parsing: JSON only, bounded size, bounded nesting, known Host, same origin
+    ("post", "/jobs", {"content": b'{"n_particles": 5}', "headers": {"content-type": "text/plain"}}, 415, "text/plain"),
+    ("post", "/jobs", {"content": b'{"n_particles": 5}'}, 415, "no Content-Type"),
+    ("post", "/sweeps", {"data": {"base": "x"}}, 415, "application/x-www-form-urlencoded"),
+    ("post", "/jobs/1/cancel", {"headers": {"content-type": "text/plain"}}, 415, "must be application/json"),
+    ("post", "/jobs", {"content": b" " * (2 << 20), "headers": JSON}, 413, "ERSIM_MAX_BODY_BYTES"),
+    ("post", "/jobs", {"content": iter([b" " * (1 << 16)] * 20), "headers": JSON}, 413, "exceeds the limit"),
+    ("post", "/jobs", {"content": b"[" * 100_000 + b"]" * 100_000, "headers": JSON}, 400, "nested too deeply"),
+    ("post", "/sweeps", {"content": b"[" * 100_000, "headers": JSON}, 400, "nested too deeply"),
+    ("post", "/jobs", {"content": b'{"seed": 1' + b"0" * 5000 + b"}", "headers": JSON}, 400, "not valid JSON"),
+    ("get", "/healthz", {"headers": {"Host": "rebound.example:8000"}}, 400, "'rebound.example:8000' is not served"),
+    ("post", "/jobs", {"json": SMALL, "headers": {"Origin": "http://evil.example"}}, 403, "cross-origin POST"),
+    ("post", "/jobs/1/cancel", {"headers": {"Origin": "null"}}, 403, "cross-origin POST"),
 ]
 
 
@@ -285,9 +348,11 @@ def test_every_bad_field_is_named(http):
     }
 
 
-def test_healthz_reports_database_and_workers(http):
+def test_healthz_reports_database_and_workers(http, server):
     body = http.get("/healthz").json()
     assert body == {"status": "ok", "database": "ok", "workers": {"alive": 2, "expected": 2}}
+    for host in (f"localhost:{server.port}", "127.0.0.1", f"[::1]:{server.port}"):  # the default Host allow-list
+        assert http.get("/healthz", headers={"Host": host}).status_code == 200, host
 
 
 def test_workers_lists_the_live_workers_with_host_and_heartbeat(http, server):

@@ -25,7 +25,8 @@ def client(api_server):
 
 def test_client_submit_wait_and_read(client, tmp_path):
     job = client.submit({**SMALL, "seed": 201}, priority=2, name="client", idempotency_key="client-201")
-    assert client.submit({**SMALL, "seed": 201}, idempotency_key="client-201")["id"] == job["id"]
+    again = client.submit({**SMALL, "seed": 201}, priority=2, name="client", idempotency_key="client-201")
+    assert again["id"] == job["id"]
     seen = []
     done = client.wait(job["id"], poll_interval=0.1, timeout=60, on_progress=seen.append)
     assert done["status"] == "completed" and seen[-1]["status"] == "completed"

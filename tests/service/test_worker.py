@@ -100,19 +100,34 @@ def test_missing_engine_fails_the_job_with_a_clear_message(store, tmp_path):
     assert failed.error.startswith("EngineUnavailable: simulation engine not available: No module named")
 
 
-def test_runner_error_is_recorded_and_retried(store, tmp_path):
-    job, _ = store.submit(CONFIG, max_attempts=2)
+def test_only_runner_errors_that_may_pass_are_retried(store, tmp_path):
+    """An input/output error (a full disk) is retried; a deterministic error of the model (ValueError) fails
+    the job at once, with its message, though attempts remain."""
+    job, _ = store.submit(CONFIG, max_attempts=3)
+    errors = [OSError(28, "No space left on device"), ValueError("could not place 25 non-overlapping spheres")]
 
     def broken(config, path, *, resume, on_checkpoint):
-        raise FloatingPointError("time step collapsed at t = 0.3")
+        raise errors.pop(0)
 
     worker = make_worker(store, tmp_path, runner=broken)
     assert worker.run_once()
-    assert (store.get(job.id).status, store.get(job.id).failures) == ("queued", 1)
+    queued = store.get(job.id)
+    assert (queued.status, queued.failures) == ("queued", 1)
+    assert queued.error == "OSError: [Errno 28] No space left on device"
     assert worker.run_once()
     failed = store.get(job.id)
     assert (failed.status, failed.failures, failed.attempts) == ("failed", 2, 2)
-    assert failed.error == "FloatingPointError: time step collapsed at t = 0.3"
+    assert failed.error == "ValueError: could not place 25 non-overlapping spheres"
+
+
+def test_a_job_past_its_run_time_limit_fails_at_its_next_checkpoint(store, tmp_path, monkeypatch):
+    monkeypatch.setenv("ERSIM_TOY_OUTPUT_SECONDS", "0.05")  # a checkpoint every 5 outputs: every 0.25 s
+    job, _ = store.submit(CONFIG, max_attempts=3)
+    assert make_worker(store, tmp_path, max_job_seconds=0.3).run_once()
+    failed = store.get(job.id)
+    assert (failed.status, failed.attempts, failed.failures) == ("failed", 1, 1)  # not retried
+    assert 0.0 < failed.progress_fraction < 1.0
+    assert failed.error.startswith("run time limit exceeded: the job has run") and "ERSIM_MAX_JOB_SECONDS" in failed.error
 
 
 def test_heartbeats_keep_a_long_step_leased(store, tmp_path):
