@@ -9,7 +9,11 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import ValidationError
+from sqlalchemy.exc import DBAPIError
 from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from server.store.db import is_transient, storage_failure
+from server.store.queue import StoreReplaced
 
 PROBLEM_JSON = "application/problem+json"
 
@@ -50,6 +54,24 @@ def unprocessable(errors: list[dict]) -> ApiError:
     return ApiError(422, f"invalid request: {detail}", errors=errors)
 
 
+def storage_error(exc: BaseException, what: str = "the job store") -> ApiError | None:
+    """The answer to a storage failure (``what`` names the storage): 507 for a full disk, 503 for a read-only,
+    emptied or replaced store and (with Retry-After) for a database that is unavailable for a moment;
+    None for other errors."""
+    failure = storage_failure(exc)
+    if failure == "full":
+        return ApiError(507, f"{what} is out of disk space; free space on its filesystem, then retry")
+    if failure is not None:
+        return ApiError(503, f"{what} is {failure}; an operator must repair the storage")
+    if isinstance(exc, StoreReplaced):
+        return ApiError(503, f"{what} is not usable: {exc}")
+    if isinstance(exc, DBAPIError) and is_transient(exc):
+        return ApiError(
+            503, f"{what} is unavailable right now ({type(exc.orig).__name__}); retry", headers={"Retry-After": "2"}
+        )
+    return None
+
+
 def install(app: FastAPI) -> None:
     """Register the problem+json handlers on ``app``."""
 
@@ -70,6 +92,16 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException):
         return problem(exc.status_code, str(exc.detail), headers=getattr(exc, "headers", None))
+
+    @app.exception_handler(DBAPIError)
+    @app.exception_handler(StoreReplaced)
+    @app.exception_handler(OSError)
+    async def _storage(request: Request, exc: Exception):
+        error = storage_error(exc)
+        if error is None:
+            return await _unexpected(request, exc)
+        log.error("%s %s: %s (%s)", request.method, request.url.path, error.detail, exc)
+        return problem(error.status, error.detail, headers=error.headers)
 
     @app.exception_handler(Exception)
     async def _unexpected(request: Request, exc: Exception):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 from pathlib import Path
 
@@ -71,7 +72,11 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s[%(process)d] %(message)s")
     logging.getLogger("alembic").setLevel(logging.WARNING)  # no per-plugin start-up lines
 
+    from sqlalchemy.exc import DBAPIError
+
     from server.store import JobStore, make_engine
+    from server.store.db import storage_failure
+    from server.store.queue import StoreReplaced
     from server.store.storage import ResultsStorageMismatch, bind_results_dir
     from worker.loop import Worker
     from worker.wakeup import make_waiter
@@ -100,7 +105,16 @@ def main(argv: list[str] | None = None) -> int:
     )
     for signum in (signal.SIGTERM, signal.SIGINT):
         signal.signal(signum, lambda *_: worker.stop_event.set())
-    worker.run_forever(burst=args.burst, max_jobs=settings.max_jobs, idle_timeout=settings.idle_timeout)
+    try:
+        worker.run_forever(burst=args.burst, max_jobs=settings.max_jobs, idle_timeout=settings.idle_timeout)
+    except (DBAPIError, StoreReplaced) as exc:  # riding_out_transient let it through: a retry will not cure it
+        failure = storage_failure(exc)
+        reason = f"the job database is {failure}" if failure else f"{type(exc).__name__}: {exc}"
+        logging.getLogger("ersim.worker").error("worker %s: stopping, not retrying: %s", worker.id, reason)
+        return 3
+    if worker.file_left_open:  # skip the interpreter's clean-up, which would retry HDF5's failed close
+        logging.shutdown()
+        os._exit(4)
     return 0
 
 

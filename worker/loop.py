@@ -33,10 +33,12 @@ lands (``outcome_retry_seconds``), so the job is neither lost nor run again.
 from __future__ import annotations
 
 import datetime as dt
+import errno
 import fcntl
 import importlib
 import logging
 import os
+import re
 import secrets
 import socket
 import threading
@@ -71,13 +73,28 @@ def riding_out_transient(what: str):
         log.warning("%s failed (%s); retrying", what, exc.orig)
 
 
+#: How the HDF5 library reports the operating system's error inside its RuntimeError messages.
+_HDF5_ERRNO = re.compile(r"errno = (\d+)")
+
+#: errno values of storage that takes no writes (after which an HDF5 file cannot be closed cleanly).
+STORAGE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO})
+
+
+def system_errno(exc: BaseException) -> int | None:
+    """The operating system's errno behind ``exc``: an OSError's, or the one an HDF5 error message reports."""
+    if isinstance(exc, OSError):
+        return exc.errno
+    match = _HDF5_ERRNO.search(str(exc)) if isinstance(exc, RuntimeError) else None
+    return int(match.group(1)) if match else None
+
+
 def is_retryable(exc: BaseException) -> bool:
     """Whether a run that raised ``exc`` may succeed when run again: input/output and memory errors (a full
-    or flaky disk, a dropped network filesystem) and transient database errors. Anything else (a
-    ValueError of the model, a bug) fails the same way every time."""
+    or flaky disk, a dropped network filesystem, also as reported by HDF5) and transient database errors.
+    Anything else (a ValueError of the model, a bug) fails the same way every time."""
     if isinstance(exc, DBAPIError):
         return is_transient(exc)
-    return isinstance(exc, (OSError, MemoryError))
+    return isinstance(exc, MemoryError) or system_errno(exc) is not None
 
 
 class EngineUnavailable(RuntimeError):
@@ -191,6 +208,7 @@ class Worker:
         self.parent_pid = parent_pid
         self.stop_event = threading.Event()
         self.current_job_id: int | None = None
+        self.file_left_open = False  # a results file this process could not close (storage failure)
 
     def should_stop(self) -> bool:
         """A stop was requested, or the parent process (``ersim serve``) has gone."""
@@ -339,6 +357,13 @@ class Worker:
                 log.error("job %s raised: %s", job.id, detail)
                 if not self._persist(f"job {job.id} failure", lambda: self.store.fail(job.id, job.lease_token, detail)):
                     log.warning("job %s: lease lost before its failure could be recorded", job.id)
+                if system_errno(exc) in STORAGE_ERRNOS:
+                    # HDF5 cannot close a file whose last flush failed: only the end of this process releases it
+                    self.file_left_open = True
+                    self.stop_event.set()
+                    log.error(
+                        "worker %s: results storage failed (%s); stopping so that no file stays open", self.id, detail
+                    )
                 return
         if over_time and not progress.finished and lease.state == LeaseState.held:
             self._fail_for_good(job, over_time)

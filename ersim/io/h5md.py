@@ -560,9 +560,13 @@ class RunWriter:
         self._last_flush = time_module.monotonic()
 
     def close(self) -> None:
-        """Flush and close the file (idempotent)."""
-        if self._file.id.valid:
+        """Flush and close the file (idempotent); the file is closed even when the flush fails (a full disk),
+        and the flush's error is raised."""
+        if not self._file.id.valid:
+            return
+        try:
             self.flush()
+        finally:
             self._file.close()
 
     def __enter__(self) -> RunWriter:

@@ -12,6 +12,7 @@ in the queue sends ``NOTIFY ersim_jobs`` so idle workers waiting in ``LISTEN`` w
 from __future__ import annotations
 
 import datetime as dt
+import errno
 import sqlite3
 
 from sqlalchemy import (
@@ -112,6 +113,34 @@ def libpq_conninfo(url: str) -> str:
     return make_url(url).set(drivername="postgresql").render_as_string(hide_password=False)
 
 
+#: SQLSTATEs (PostgreSQL) and SQLite messages of a store that takes no writes, by what is wrong.
+_STORAGE_SQLSTATES = {"53100": "full", "53400": "full", "25006": "read-only"}
+_STORAGE_MESSAGES = {
+    "database or disk is full": "full",
+    "readonly database": "read-only",
+    "no such table": "missing its tables",
+}
+#: errno values of a filesystem that takes no writes.
+_STORAGE_ERRNOS = {errno.ENOSPC: "full", errno.EDQUOT: "full", errno.EROFS: "read-only"}
+
+
+def storage_failure(exc: BaseException) -> str | None:
+    """What is wrong when ``exc`` says the store's storage takes no writes ("full", "read-only", "missing its
+    tables"), a state a retry does not cure; None for any other error."""
+    if isinstance(exc, OSError) and not isinstance(exc, DBAPIError):
+        return _STORAGE_ERRNOS.get(exc.errno)
+    if not isinstance(exc, DBAPIError):
+        return None
+    orig = exc.orig
+    state = getattr(orig, "sqlstate", None) or getattr(orig, "pgcode", None)
+    if state in _STORAGE_SQLSTATES:
+        return _STORAGE_SQLSTATES[state]
+    message = str(orig).lower()
+    return next((what for text, what in _STORAGE_MESSAGES.items() if text in message), None)
+
+
 def is_transient(exc: BaseException) -> bool:
-    """A database error that a retry may cure: unreachable server, dropped connection, lock timeout."""
-    return isinstance(exc, OperationalError) or (isinstance(exc, DBAPIError) and exc.connection_invalidated)
+    """A database error that a retry may cure: unreachable server, dropped connection, lock timeout (not a
+    full, read-only or emptied store: :func:`storage_failure`)."""
+    transient = isinstance(exc, OperationalError) or (isinstance(exc, DBAPIError) and exc.connection_invalidated)
+    return transient and storage_failure(exc) is None

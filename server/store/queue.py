@@ -19,6 +19,7 @@ The same statements run on SQLite and PostgreSQL (``server.store.db`` holds what
 from __future__ import annotations
 
 import datetime as dt
+import os
 import secrets
 from dataclasses import dataclass
 from enum import Enum
@@ -35,7 +36,7 @@ from server.store.db import (
     notify_jobs_available,
     readonly,
 )
-from server.store.models import TERMINAL_STATUSES, Job, JobStatus, Sweep, WorkerRecord
+from server.store.models import TERMINAL_STATUSES, Job, JobStatus, StoreMeta, Sweep, WorkerRecord
 
 RUNNING = JobStatus.running.value
 QUEUED = JobStatus.queued.value
@@ -51,6 +52,11 @@ class InvalidTransition(RuntimeError):
 
 class IdempotencyConflict(RuntimeError):
     """The Idempotency-Key is already bound to a job with a different config."""
+
+
+class StoreReplaced(RuntimeError):
+    """The SQLite database file was deleted or replaced while this process had it open: what it writes
+    now goes to a file nobody else sees."""
 
 
 class LeaseState(str, Enum):
@@ -74,9 +80,14 @@ class ClaimedJob:
     started_at: dt.datetime  # the job's first start (its run time limit counts from here)
 
 
-def result_path_for(job_id: int) -> str:
-    """Path of a job's HDF5 file, relative to the results directory (shared by server and workers)."""
-    return f"job-{job_id:08d}.h5"
+#: ``store_meta`` key of the database's random identity (migration 0004).
+STORE_ID_KEY = "store_id"
+
+
+def result_path_for(job_id: int, store_id: str) -> str:
+    """Path of a job's HDF5 file, relative to the results directory (shared by server and workers); the
+    store's id in the name keeps the files of another database on the same directory apart."""
+    return f"job-{job_id:08d}-{store_id[:8]}.h5"
 
 
 class JobStore:
@@ -85,6 +96,49 @@ class JobStore:
     def __init__(self, engine: Engine):
         self.engine = engine
         self._reader = readonly(engine)
+        self._store_id: str | None = None
+        self._opened_file = self._sqlite_file_identity()
+
+    def _sqlite_file_identity(self) -> tuple[int, int] | None:
+        """(device, inode) of the SQLite database file; (-1, -1) when it is missing; None for other stores."""
+        path = self.engine.url.database if self.engine.dialect.name == "sqlite" else None
+        if not path or path == ":memory:":
+            return None
+        try:
+            stat = os.stat(path)
+        except FileNotFoundError:
+            return (-1, -1)
+        return stat.st_dev, stat.st_ino
+
+    def check_database_file(self) -> None:
+        """Raise StoreReplaced when the SQLite file is no longer the one this store opened."""
+        if self._opened_file is None:
+            return
+        if self._opened_file == (-1, -1):  # not created yet when this store was made
+            self._opened_file = self._sqlite_file_identity()
+        elif self._sqlite_file_identity() != self._opened_file:
+            raise StoreReplaced(
+                "the SQLite database file was deleted or replaced while this process had it open; "
+                "restart the server and its workers"
+            )
+
+    def check_writable(self) -> None:
+        """Raise unless a write transaction commits on the database file this store opened."""
+        self.check_database_file()
+        with self.engine.begin() as conn:
+            conn.execute(update(StoreMeta).where(StoreMeta.key == STORE_ID_KEY).values(value=StoreMeta.value))
+
+    @property
+    def store_id(self) -> str:
+        """The database's random identity (``store_meta``), read once."""
+        if self._store_id is None:
+            with self._reader.connect() as conn:
+                self._store_id = conn.execute(
+                    select(StoreMeta.value).where(StoreMeta.key == STORE_ID_KEY)
+                ).scalar_one_or_none()
+            if self._store_id is None:
+                raise RuntimeError("the job database has no store id: run `ersim db upgrade`")
+        return self._store_id
 
     # -- submission and reads (API side) ---------------------------------------------------------
 
@@ -100,6 +154,7 @@ class JobStore:
         """Queue a job; returns ``(job, created)``. An existing ``idempotency_key`` with the same config and
         options returns that job with ``created = False``; with another config, priority, name or
         max_attempts raises IdempotencyConflict."""
+        self.check_database_file()
         config_hash = config.config_hash()
         if idempotency_key is not None:
             existing = self._by_idempotency_key(idempotency_key)
@@ -113,11 +168,12 @@ class JobStore:
             config_hash=config_hash,
             idempotency_key=idempotency_key,
         )
+        store_id = self.store_id
         try:
             with Session(self.engine, expire_on_commit=False) as session, session.begin():
                 session.add(job)
                 session.flush()
-                job.result_path = result_path_for(job.id)
+                job.result_path = result_path_for(job.id, store_id)
                 notify_jobs_available(session.connection())
         except IntegrityError:
             if idempotency_key is None:
@@ -168,6 +224,7 @@ class JobStore:
 
     def request_cancel(self, job_id: int) -> Job:
         """Cancel a queued job now, or flag a running one for its worker's next checkpoint."""
+        self.check_database_file()
         now = database_now(self.engine)
         with self.engine.begin() as conn:  # the row lock (PostgreSQL) keeps a concurrent claim out
             status = conn.execute(select(Job.status).where(Job.id == job_id).with_for_update()).scalar_one_or_none()
@@ -197,6 +254,8 @@ class JobStore:
         max_attempts: int = 3,
     ) -> Sweep:
         """Store a sweep and queue one job per case config, all in one transaction."""
+        self.check_database_file()
+        store_id = self.store_id
         with Session(self.engine, expire_on_commit=False) as session, session.begin():
             sweep = Sweep(name=name, base_config=base_config)
             session.add(sweep)
@@ -215,7 +274,7 @@ class JobStore:
             session.add_all(jobs)
             session.flush()
             for job in jobs:
-                job.result_path = result_path_for(job.id)
+                job.result_path = result_path_for(job.id, store_id)
             notify_jobs_available(session.connection())
         return self.get_sweep(sweep.id)
 
@@ -233,6 +292,7 @@ class JobStore:
 
     def claim(self, worker_id: str, lease_seconds: float) -> ClaimedJob | None:
         """Atomically take the next runnable job (see module docstring), or None when there is none."""
+        self.check_database_file()
         now = database_now(self.engine)
         expires = database_now(self.engine, lease_seconds)
         expired = (Job.status == RUNNING) & (Job.lease_expires_at < now)
@@ -425,6 +485,7 @@ __all__ = [
     "JobNotFound",
     "JobStore",
     "LeaseState",
+    "StoreReplaced",
     "resolve_result_path",
     "result_path_for",
 ]

@@ -162,6 +162,12 @@ def wait_for(predicate, timeout: float, interval: float = 0.1, what: str = "cond
     raise TimeoutError(f"{what} not reached in {timeout} s")
 
 
+def result_file(results_dir: Path, job_id: int) -> Path:
+    """The results file of job ``job_id`` in ``results_dir`` (its name ends in the store's id)."""
+    (path,) = Path(results_dir).glob(f"job-{job_id:08d}-*.h5")
+    return path
+
+
 def run_log(path: Path) -> list[tuple[str, int, int]]:
     """The toy runner's log of runs: (results file name, worker pid, frame it started from) per line."""
     return [(name, int(pid), int(k)) for name, pid, k in (line.split() for line in path.read_text().splitlines())]
@@ -183,6 +189,33 @@ def assert_same_as_uninterrupted(path: Path, config: dict, tmp_path: Path) -> No
         np.testing.assert_array_equal(got[name]["value"], want[name]["value"])
     frames, want_frames = io.read_trajectory(path), io.read_trajectory(reference)
     np.testing.assert_array_equal(frames["positions"], want_frames["positions"])
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 16 MiB tmpfs mounted for the test (root only), so a test can fill it; unmounted afterwards."""
+    if os.geteuid() != 0:
+        pytest.skip("full-disk cases need root to mount a small tmpfs")
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16m", "tmpfs", str(disk)], capture_output=True)
+    if mounted.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs: {mounted.stderr.decode().strip()}")
+    yield disk
+    subprocess.run(["umount", "-l", str(disk)], check=False)
+
+
+def fill_disk(disk: Path) -> Path:
+    """Write zeros into ``disk``/filler until the filesystem has no block left; returns the filler."""
+    filler = Path(disk) / "filler"
+    with open(filler, "ab", buffering=0) as handle:
+        for block in (1 << 16, 1 << 12, 1):
+            try:
+                while True:
+                    handle.write(bytes(block))
+            except OSError:
+                pass
+    return filler
 
 
 @pytest.fixture(scope="session")

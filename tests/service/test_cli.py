@@ -94,7 +94,9 @@ def test_standalone_worker_with_a_database_url_drains_the_queue_in_burst_mode(tm
     done = ersim("worker", "--data-dir", str(tmp_path / "data"), "--database-url", url, "--burst")
     assert done.returncode == 0, done.stderr
     assert [store.get(i).status for i in ids] == ["completed"] * 3
-    assert sorted(p.name for p in (tmp_path / "data" / "results").glob("*.h5")) == [f"job-{i:08d}.h5" for i in ids]
+    assert sorted((tmp_path / "data" / "results").glob("*.h5")) == [
+        tmp_path / "data" / "results" / store.get(i).result_path for i in ids
+    ]
     assert not (tmp_path / "data" / "ersim.db").exists()  # the URL, not the data dir's default, was used
 
 

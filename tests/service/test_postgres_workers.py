@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pg
 import pytest
-from service_support import ServerProcess, assert_same_as_uninterrupted, run_log, service_env, wait_for
+from service_support import ServerProcess, assert_same_as_uninterrupted, result_file, run_log, service_env, wait_for
 
 from ersim.config import SimulationConfig
 from server.store import JobStore, make_engine
@@ -140,10 +140,11 @@ def test_workers_on_shared_storage_listed_killed_and_resumed(pg_url, tmp_path):
         for w in workers:
             w.wait(30)
         server.stop()
-    runs = [r for r in run_log(run_path) if r[0] == f"job-{job_id:08d}.h5"]
+    path = result_file(data_dir / "results", job_id)
+    runs = [r for r in run_log(run_path) if r[0] == path.name]
     assert len(runs) == 2 and runs[0][1] == victim and runs[0][2] == 0
     assert 0 < runs[1][2] <= killed_at * 80 + 5  # resumed from a checkpoint, not from the start
-    assert_same_as_uninterrupted(data_dir / "results" / f"job-{job_id:08d}.h5", config, tmp_path)
+    assert_same_as_uninterrupted(path, config, tmp_path)
 
 
 def test_worker_rides_out_a_database_outage_without_losing_or_repeating_its_job(pg_url, tmp_path):
@@ -186,7 +187,10 @@ def test_worker_rides_out_a_database_outage_without_losing_or_repeating_its_job(
         job = store.get(job_id)
         assert (job.status, job.attempts, job.lost_leases, job.failures) == ("completed", 1, 0, 0), job.error
         assert_same_as_uninterrupted(results / job.result_path, config, tmp_path)
-    assert [(name, k) for name, _, k in run_log(run_path)] == [(f"job-{first:08d}.h5", 0), (f"job-{second:08d}.h5", 0)]
+    assert [(name, k) for name, _, k in run_log(run_path)] == [
+        (store.get(first).result_path, 0),
+        (store.get(second).result_path, 0),
+    ]
     store.engine.dispose()
 
 

@@ -247,7 +247,7 @@ def test_readers_are_not_blocked_by_a_writer(store, backend):
     assert store.get(job_id).priority == 7
 
 
-HEAD = "0003"
+HEAD = "0004"
 
 
 def test_migrations_from_empty_match_the_models_and_downgrade(empty_db_url):
@@ -295,32 +295,50 @@ def test_migration_from_the_previous_revision_keeps_the_jobs(empty_db_url):
         with engine.begin() as conn:
             conn.execute(text("SELECT setval('jobs_id_seq', 2)"))
     new_job, _ = store.submit(CONFIG)
-    assert new_job.result_path == f"job-{new_job.id:08d}.h5"
+    assert new_job.result_path == f"job-{new_job.id:08d}-{store.store_id[:8]}.h5"
     downgrade(empty_db_url, "0001")
     with engine.connect() as conn:
         assert conn.execute(text("SELECT result_path FROM jobs ORDER BY id")).scalars().all() == [
             "results/job-00000001.h5",
             "results/job-00000002.h5",
-            f"results/job-{new_job.id:08d}.h5",
+            f"results/{new_job.result_path}",
         ]
         assert "results_dir" not in {c["name"] for c in inspect(conn).get_columns("workers")}
     engine.dispose()
 
 
-def test_migration_from_the_revision_before_head(empty_db_url, tmp_path):
-    """0002 -> 0003 adds store_meta (the results storage id) and keeps the jobs; down again drops it."""
+def test_migration_to_the_store_id_keeps_the_file_names_of_earlier_jobs(empty_db_url, tmp_path):
+    """0002 -> 0003 adds store_meta (the results storage id); 0003 -> 0004 gives the store an id that new job
+    file names carry, while earlier jobs keep theirs; down again drops both and keeps the jobs."""
     from server.store.storage import bind_results_dir
 
     upgrade(empty_db_url, "0002")
     engine = make_engine(empty_db_url)
-    store = JobStore(engine)
-    (job_id,) = submit_many(store, 1)
+    with engine.begin() as conn:
+        conn.execute(
+            text(
+                "INSERT INTO jobs (id, status, priority, attempts, max_attempts, failures, lost_leases, "
+                "cancel_requested, progress_fraction, created_at, config, config_hash, result_path) VALUES "
+                "(1, 'queued', 0, 0, 3, 0, 0, false, 0.0, '2026-12-01 10:00:00', '{}', 'h', 'job-00000001.h5')"
+            )
+        )
+    if engine.dialect.name == "postgresql":
+        with engine.begin() as conn:
+            conn.execute(text("SELECT setval('jobs_id_seq', 1)"))
     upgrade(empty_db_url)
-    assert current_revision(empty_db_url) == HEAD and store.get(job_id).result_path == f"job-{job_id:08d}.h5"
+    assert current_revision(empty_db_url) == HEAD
+    store = JobStore(engine)
+    assert len(store.store_id) == 32 and store.get(1).result_path == "job-00000001.h5"
+    (new_id,) = submit_many(store, 1)
+    assert store.get(new_id).result_path == f"job-{new_id:08d}-{store.store_id[:8]}.h5"
+    assert JobStore(make_engine(empty_db_url)).store_id == store.store_id  # one id per database
     storage_id = bind_results_dir(store, tmp_path / "results")
-    assert bind_results_dir(store, tmp_path / "results") == storage_id
+    assert bind_results_dir(store, tmp_path / "results") == storage_id != store.store_id
+    downgrade(empty_db_url, "0003")
+    with engine.connect() as conn:
+        assert conn.execute(text("SELECT key FROM store_meta")).scalars().all() == ["results_storage_id"]
     downgrade(empty_db_url, "0002")
-    assert "store_meta" not in inspect(engine).get_table_names() and store.get(job_id).status == "queued"
+    assert "store_meta" not in inspect(engine).get_table_names() and store.get(new_id).status == "queued"
     engine.dispose()
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from service_support import ServerProcess, wait_for
+from service_support import ServerProcess, result_file, wait_for
 
 from ersim.config import SimulationConfig
 from server.store.queue import resolve_result_path
@@ -59,7 +59,7 @@ def test_server_runs_the_real_engine(tmp_path, reference):
     expected = io.rheology_summary(reference)["values"]
     for name, item in expected.items():
         assert rheology["values"][name]["mean"] == pytest.approx(item["mean"], rel=1e-10, abs=1e-14)
-    assert_matches(server.data_dir / f"results/job-{job_id:08d}.h5", reference)
+    assert_matches(result_file(server.data_dir / "results", job_id), reference)
 
 
 def test_real_run_stopped_at_a_checkpoint_resumes_to_the_same_result(store, tmp_path, reference):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import os
 import signal
 import sqlite3
@@ -12,7 +13,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from service_support import ServerProcess, assert_same_as_uninterrupted, run_log, wait_for
+from service_support import ServerProcess, assert_same_as_uninterrupted, fill_disk, result_file, run_log, wait_for
 
 io = pytest.importorskip("ersim.io")
 
@@ -121,10 +122,11 @@ def test_killed_worker_job_resumes_elsewhere_with_identical_numbers(tmp_path):
             assert "exited with -9" in server.log()
     finally:
         server.stop()
-    runs = [r for r in run_log(log_path) if r[0] == f"job-{job_id:08d}.h5"]
+    path = result_file(server.data_dir / "results", job_id)
+    runs = [r for r in run_log(log_path) if r[0] == path.name]
     assert len(runs) == 2 and runs[0][1] == victim and runs[0][2] == 0
     assert 0 < runs[1][2] <= killed_at * 120 + 5  # resumed from a checkpoint, not from the start
-    assert_same_as_uninterrupted(server.data_dir / f"results/job-{job_id:08d}.h5", {**MEDIUM, "seed": 5}, tmp_path)
+    assert_same_as_uninterrupted(path, {**MEDIUM, "seed": 5}, tmp_path)
 
 
 def test_server_restart_with_jobs_queued_and_running(tmp_path):
@@ -159,7 +161,7 @@ def test_server_restart_with_jobs_queued_and_running(tmp_path):
     for i, job_id in enumerate(ids):
         if 0 < partial[i] < 1:  # the runs interrupted by the restart
             assert_same_as_uninterrupted(
-                data_dir / f"results/job-{job_id:08d}.h5", {**MEDIUM, "seed": 20 + i}, tmp_path
+                result_file(data_dir / "results", job_id), {**MEDIUM, "seed": 20 + i}, tmp_path
             )
 
 
@@ -195,4 +197,107 @@ def test_workers_of_a_hard_killed_server_release_their_jobs(tmp_path):
         assert (done["attempts"], done["lost_leases"]) == (1, 0)
     finally:
         restarted.stop()
-    assert_same_as_uninterrupted(data_dir / f"results/job-{job_id:08d}.h5", {**MEDIUM, "seed": 40}, tmp_path)
+    assert_same_as_uninterrupted(result_file(data_dir / "results", job_id), {**MEDIUM, "seed": 40}, tmp_path)
+
+
+def problem_detail(response, status: int) -> str:
+    assert response.status_code == status, response.text
+    assert response.headers["content-type"] == "application/problem+json"
+    return response.json()["detail"]
+
+
+def test_a_full_disk_is_an_error_and_workers_stop_until_space_is_freed(small_disk):
+    server = ServerProcess(small_disk / "data", workers=1).start()
+    try:
+        with server.client() as http:
+            assert http.post("/jobs", json=SMALL).status_code == 202
+            filler = fill_disk(small_disk)
+            answers = [http.post("/jobs", json={**SMALL, "seed": seed}) for seed in range(1, 4)]
+            assert {a.status_code for a in answers} <= {202, 507} and 507 in {a.status_code for a in answers}
+            refused = [a for a in answers if a.status_code == 507]
+            assert all("job store is out of disk space" in problem_detail(a, 507) for a in refused)
+            assert "out of disk space" in problem_detail(http.get("/healthz"), 507)
+            wait_for(lambda: "stopping, not retrying: the job database is full" in server.log(), 20, what="worker stop")
+            filler.unlink()
+            job_id = http.post("/jobs", json={**SMALL, "seed": 9}).json()["id"]
+            server.wait_healthy(90)  # the supervisor restarted the worker
+            done = wait_for(lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] == "completed" and j, 60)
+            assert done["attempts"] == 1
+    finally:
+        server.stop()
+
+
+def test_a_read_only_store_is_not_transient():
+    from sqlalchemy import create_engine, text
+    from sqlalchemy.exc import OperationalError
+
+    from server.errors import storage_error
+    from server.store.db import is_transient, storage_failure
+
+    engine = create_engine("sqlite://")  # in memory; query_only makes it refuse writes as a read-only file does
+    with engine.connect() as conn:
+        conn.execute(text("PRAGMA query_only = ON"))
+        with pytest.raises(OperationalError) as caught:
+            conn.execute(text("CREATE TABLE t (x INTEGER)"))
+    assert storage_failure(caught.value) == "read-only" and not is_transient(caught.value), caught.value
+    assert storage_error(caught.value).status == 503
+    assert storage_error(OSError(errno.EROFS, "Read-only file system")).detail.startswith("the job store is read-only")
+
+
+def test_a_deleted_database_is_reported_and_a_new_store_keeps_off_the_old_files(tmp_path):
+    data_dir = tmp_path / "data"
+    server = ServerProcess(data_dir, workers=1).start()
+    try:
+        with server.client() as http:
+            old = http.post("/jobs", json={**SMALL, "seed": 1}).json()["id"]
+            wait_for(lambda: http.get(f"/jobs/{old}").json()["status"] == "completed", 60, what="old job completed")
+            for suffix in ("", "-wal", "-shm"):
+                (data_dir / f"ersim.db{suffix}").unlink(missing_ok=True)
+            assert "deleted or replaced" in problem_detail(http.get("/healthz"), 503)
+            assert "deleted or replaced" in problem_detail(http.post("/jobs", json={**SMALL, "seed": 2}), 503)
+            wait_for(lambda: "stopping, not retrying: StoreReplaced" in server.log(), 20, what="worker stop")
+    finally:
+        server.stop()
+    (old_file,) = (data_dir / "results").glob("job-*.h5")
+    restarted = ServerProcess(data_dir, workers=1).start()  # a new, empty store on the same results directory
+    try:
+        with restarted.client() as http:
+            new = http.post("/jobs", json={**SMALL, "seed": 2}).json()["id"]
+            assert new == old
+            done = wait_for(
+                lambda: (j := http.get(f"/jobs/{new}").json())["status"] in ("completed", "failed") and j, 60
+            )
+            assert (done["status"], done["attempts"]) == ("completed", 1), done["error"]
+    finally:
+        restarted.stop()
+    new_file = next(p for p in (data_dir / "results").glob("job-*.h5") if p != old_file)
+    assert io.read_config(old_file)["seed"] == 1 and io.read_config(new_file)["seed"] == 2
+    assert_same_as_uninterrupted(new_file, {**SMALL, "seed": 2}, tmp_path)
+
+
+def test_a_writer_stopped_by_a_full_disk_leaves_a_consistent_closed_file(small_disk, tmp_path):
+    import h5py
+
+    config = {**MEDIUM, "seed": 8}
+    server = ServerProcess(small_disk / "data", workers=1, ERSIM_TOY_OUTPUT_SECONDS="0.02").start()
+    try:
+        with server.client() as http:
+            job_id = http.post("/jobs", json={"config": config, "max_attempts": 20}).json()["id"]
+            wait_for(lambda: http.get(f"/jobs/{job_id}").json()["progress"]["fraction"] > 0.1, 60, what="progress")
+            filler = fill_disk(small_disk)
+            wait_for(lambda: "stopping" in server.log(), 30, what="the worker to stop on the full disk")
+            filler.unlink()
+            done = wait_for(
+                lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] in ("completed", "failed") and j, 90
+            )
+            assert done["status"] == "completed", done["error"]
+            assert done["attempts"] >= 2  # the full disk ended the first attempt
+            download = http.get(f"/jobs/{job_id}/result.h5")
+            assert download.status_code == 200
+    finally:
+        server.stop()
+    path = tmp_path / "downloaded.h5"
+    path.write_bytes(download.content)
+    with h5py.File(path, "r") as f:  # plain h5py, no SWMR: the writer closed the file
+        assert "observables/eta_T/value" in f
+    assert_same_as_uninterrupted(path, config, tmp_path)

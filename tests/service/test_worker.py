@@ -127,7 +127,9 @@ def test_a_job_past_its_run_time_limit_fails_at_its_next_checkpoint(store, tmp_p
     failed = store.get(job.id)
     assert (failed.status, failed.attempts, failed.failures) == ("failed", 1, 1)  # not retried
     assert 0.0 < failed.progress_fraction < 1.0
-    assert failed.error.startswith("run time limit exceeded: the job has run") and "ERSIM_MAX_JOB_SECONDS" in failed.error
+    assert (
+        failed.error.startswith("run time limit exceeded: the job has run") and "ERSIM_MAX_JOB_SECONDS" in failed.error
+    )
 
 
 def test_heartbeats_keep_a_long_step_leased(store, tmp_path):
