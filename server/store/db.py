@@ -1,6 +1,7 @@
 """Engine construction and every piece of dialect-specific SQL of the job store.
 
-SQLite (default): WAL journal so readers never block the writer, a busy timeout, and transactions begun
+SQLite (default): WAL journal so readers never block the writer, ``synchronous=FULL`` (each commit is on disk
+before it returns), a busy timeout, and transactions begun
 with ``BEGIN IMMEDIATE`` (the write lock is taken at the start, so two claimers serialise instead of
 failing on a lock upgrade); read-only work opts into a plain deferred ``BEGIN``.
 PostgreSQL: the claim's candidate row (and the expired leases a claim settles) are locked with
@@ -59,7 +60,7 @@ def make_engine(url: str) -> Engine:
         dbapi_connection.isolation_level = None  # SQLAlchemy emits BEGIN itself (below)
         cursor = dbapi_connection.cursor()
         cursor.execute("PRAGMA journal_mode=WAL")
-        cursor.execute("PRAGMA synchronous=NORMAL")
+        cursor.execute("PRAGMA synchronous=FULL")  # an accepted job survives power loss (server/README.md)
         cursor.execute("PRAGMA busy_timeout=30000")
         cursor.execute("PRAGMA foreign_keys=ON")
         cursor.close()

@@ -422,3 +422,12 @@ def test_submissions_notify_listening_workers(pg_store, pg_url):
         assert list(listener.notifies(timeout=0.2)) == []  # a claim makes nothing claimable
         assert store.release(job_id, claimed.lease_token)
         assert len(list(listener.notifies(timeout=2.0, stop_after=1))) == 1
+
+
+def test_sqlite_commits_reach_the_disk_before_they_return(tmp_path):
+    """synchronous=FULL (2): an accepted job survives a power loss (server/README.md, Durability)."""
+    engine = make_engine(f"sqlite:///{tmp_path / 'durable.db'}")
+    with engine.connect() as conn:
+        assert conn.exec_driver_sql("PRAGMA journal_mode").scalar() == "wal"
+        assert conn.exec_driver_sql("PRAGMA synchronous").scalar() == 2
+    engine.dispose()
