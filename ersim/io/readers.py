@@ -47,19 +47,116 @@ SUMMARY_NAMES: tuple[str, ...] = (
 
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+_MASK32 = 0xFFFFFFFF
 
 
-def _has_hdf5_signature(path: Path) -> bool:
-    """Whether the HDF5 format signature sits at offset 0 or at a user-block offset 512 * 2^k."""
+class DamagedFileError(NotAnErsimFileError):
+    """An HDF5 file whose superblock says it is longer than it is (truncated), or whose superblock is corrupt."""
+
+
+def _signature_offset(path: Path) -> int | None:
+    """Offset of the HDF5 format signature: 0 or a user-block offset 512 * 2^k; None without one."""
     size = path.stat().st_size
     with open(path, "rb") as handle:
         offset = 0
         while offset + len(_HDF5_SIGNATURE) <= size:
             handle.seek(offset)
             if handle.read(len(_HDF5_SIGNATURE)) == _HDF5_SIGNATURE:
-                return True
+                return offset
             offset = 512 if offset == 0 else 2 * offset
-    return False
+    return None
+
+
+def _has_hdf5_signature(path: Path) -> bool:
+    return _signature_offset(path) is not None
+
+
+def _rotate(x: int, k: int) -> int:
+    return ((x << k) | (x >> (32 - k))) & _MASK32
+
+
+def lookup3(data: bytes, initval: int = 0) -> int:
+    """Bob Jenkins' lookup3 ``hashlittle`` of ``data``: the checksum of HDF5 metadata (H5_checksum_lookup3)."""
+    length = len(data)
+    a = b = c = (0xDEADBEEF + length + initval) & _MASK32
+    i = 0
+    while length > 12:
+        a = (a + int.from_bytes(data[i : i + 4], "little")) & _MASK32
+        b = (b + int.from_bytes(data[i + 4 : i + 8], "little")) & _MASK32
+        c = (c + int.from_bytes(data[i + 8 : i + 12], "little")) & _MASK32
+        for x, y, z, k in ((0, 2, 1, 4), (1, 0, 2, 6), (2, 1, 0, 8), (0, 2, 1, 16), (1, 0, 2, 19), (2, 1, 0, 4)):
+            v = [a, b, c]  # mix(a, b, c): v[x] -= v[y]; v[x] ^= rot(v[y], k); v[y] += v[z]
+            v[x] = ((v[x] - v[y]) & _MASK32) ^ _rotate(v[y], k)
+            v[y] = (v[y] + v[z]) & _MASK32
+            a, b, c = v
+        length -= 12
+        i += 12
+    if length == 0:
+        return c
+    tail = data[i:].ljust(12, b"\0")
+    a = (a + int.from_bytes(tail[0:4], "little")) & _MASK32
+    b = (b + int.from_bytes(tail[4:8], "little")) & _MASK32
+    c = (c + int.from_bytes(tail[8:12], "little")) & _MASK32
+    for x, y, k in ((2, 1, 14), (0, 2, 11), (1, 0, 25), (2, 1, 16), (0, 2, 4), (1, 0, 14), (2, 1, 24)):
+        v = [a, b, c]  # final(a, b, c): v[x] ^= v[y]; v[x] -= rot(v[y], k)
+        v[x] = ((v[x] ^ v[y]) - _rotate(v[y], k)) & _MASK32
+        a, b, c = v
+    return c
+
+
+def file_state(path) -> dict:
+    """What the superblock of the HDF5 file ``path`` says, read without the HDF5 library.
+
+    Returns ``{"size": bytes on disk, "end_of_file": bytes the superblock accounts for, "open_for_write":
+    whether a writer's consistency flags are set (a writer that is still running, or one that died)}``.
+    Raises NotAnErsimFileError without an HDF5 signature, DamagedFileError for a superblock that fails its
+    checksum or lies past the end of the file. Superblock layouts: HDF5 file format specification, sections
+    II.A (versions 0 and 1) and II.A.2 (versions 2 and 3).
+    """
+    path = Path(path)
+    offset = _signature_offset(path)
+    if offset is None:
+        raise NotAnErsimFileError(f"{path.name} is not an HDF5 file")
+    size = path.stat().st_size
+    with open(path, "rb") as handle:
+        handle.seek(offset)
+        head = handle.read(256)
+    version = head[8] if len(head) > 8 else -1
+    if version in (2, 3):
+        width = head[9] if len(head) > 9 else 0
+        end = 12 + 4 * width
+        if width not in (2, 4, 8) or len(head) < end + 4:
+            raise DamagedFileError(f"{path.name}: its superblock is cut short")
+        if lookup3(head[:end]) != int.from_bytes(head[end : end + 4], "little"):
+            raise DamagedFileError(f"{path.name}: its superblock fails its checksum")
+        flags = head[11]
+        base = int.from_bytes(head[12 : 12 + width], "little")
+        stored_eof = int.from_bytes(head[12 + 2 * width : 12 + 3 * width], "little")
+        open_for_write = bool(flags & 0b101)  # bit 0: open for write, bit 2: open for SWMR write
+    elif version in (0, 1):
+        width = head[13] if len(head) > 13 else 0
+        start = 24 + (4 if version == 1 else 0)
+        if width not in (2, 4, 8) or len(head) < start + 4 * width:
+            raise DamagedFileError(f"{path.name}: its superblock is cut short")
+        flags = int.from_bytes(head[20:24], "little")
+        base = int.from_bytes(head[start : start + width], "little")
+        stored_eof = int.from_bytes(head[start + 2 * width : start + 3 * width], "little")
+        open_for_write = bool(flags & 0b1)
+    else:
+        raise DamagedFileError(f"{path.name}: unknown superblock version {version}")
+    end_of_file = offset + base + stored_eof if base == 0 else base + stored_eof
+    return {"size": size, "end_of_file": end_of_file, "open_for_write": open_for_write}
+
+
+def check_complete(path) -> dict:
+    """:func:`file_state` of a file no writer holds, raising DamagedFileError when it is shorter than its
+    superblock's end of file (a truncated file, which SWMR readers would read past its end)."""
+    state = file_state(path)
+    if state["size"] < state["end_of_file"]:
+        raise DamagedFileError(
+            f"{Path(path).name} is truncated: {state['size']} bytes of the {state['end_of_file']} its superblock records"
+        )
+    return state
 
 
 @contextmanager

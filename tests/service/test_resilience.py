@@ -285,7 +285,11 @@ def test_a_writer_stopped_by_a_full_disk_leaves_a_consistent_closed_file(small_d
             job_id = http.post("/jobs", json={"config": config, "max_attempts": 20}).json()["id"]
             wait_for(lambda: http.get(f"/jobs/{job_id}").json()["progress"]["fraction"] > 0.1, 60, what="progress")
             filler = fill_disk(small_disk)
-            wait_for(lambda: "stopping" in server.log(), 30, what="the worker to stop on the full disk")
+            wait_for(
+                lambda: (j := http.get(f"/jobs/{job_id}").json())["failures"] + j["lost_leases"] >= 1,
+                30,
+                what="the full disk to end the first attempt",
+            )
             filler.unlink()
             done = wait_for(
                 lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] in ("completed", "failed") and j, 90
