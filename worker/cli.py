@@ -112,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         reason = f"the job database is {failure}" if failure else f"{type(exc).__name__}: {exc}"
         logging.getLogger("ersim.worker").error("worker %s: stopping, not retrying: %s", worker.id, reason)
         return 3
-    if worker.file_left_open:  # skip the interpreter's clean-up, which would retry HDF5's failed close
+    if worker.file_left_open is not None:  # skip the interpreter's clean-up, which would retry HDF5's failed close
         logging.shutdown()
         os._exit(4)
     return 0

@@ -23,7 +23,12 @@ a position in the database finds at least that much in the file, and never a hal
 A run that raises is tried again (up to the job's ``max_attempts``) only when the error may pass: input/output
 and memory errors and transient database errors (:func:`is_retryable`); any other error (a ValueError of the
 model) fails the job at once. A job running longer than ``max_job_seconds`` since its first start
-(``ERSIM_MAX_JOB_SECONDS``) is stopped at its next checkpoint and fails, saying so.
+(``ERSIM_MAX_JOB_SECONDS``) is stopped at its next checkpoint and fails, saying so. A run that fails because
+its storage takes no writes (ENOSPC, EROFS, EIO) leaves an HDF5 file the library cannot close: the worker
+records the failure and stops, and ``ersim worker`` exits without the interpreter's clean-up, so the file is
+released by the end of the process and the next attempt (another process) rebuilds it from its checkpoint.
+A database error that a retry will not cure (a full or read-only store, a deleted SQLite file) stops the
+worker with a log line saying so.
 
 A database that is briefly unreachable (restart, failover, dropped connection) is ridden out: lease
 heartbeats retry at their interval, and the write that records a job's outcome is retried until it
@@ -208,7 +213,7 @@ class Worker:
         self.parent_pid = parent_pid
         self.stop_event = threading.Event()
         self.current_job_id: int | None = None
-        self.file_left_open = False  # a results file this process could not close (storage failure)
+        self.file_left_open: BaseException | None = None  # the error that left a results file unclosable
 
     def should_stop(self) -> bool:
         """A stop was requested, or the parent process (``ersim serve``) has gone."""
@@ -358,8 +363,9 @@ class Worker:
                 if not self._persist(f"job {job.id} failure", lambda: self.store.fail(job.id, job.lease_token, detail)):
                     log.warning("job %s: lease lost before its failure could be recorded", job.id)
                 if system_errno(exc) in STORAGE_ERRNOS:
-                    # HDF5 cannot close a file whose last flush failed: only the end of this process releases it
-                    self.file_left_open = True
+                    # HDF5 cannot close a file whose last flush failed: only the end of this process releases
+                    # it. The exception keeps the file's objects referenced: freeing them would retry the close.
+                    self.file_left_open = exc
                     self.stop_event.set()
                     log.error(
                         "worker %s: results storage failed (%s); stopping so that no file stays open", self.id, detail

@@ -276,26 +276,28 @@ def test_a_deleted_database_is_reported_and_a_new_store_keeps_off_the_old_files(
 
 
 def test_a_writer_stopped_by_a_full_disk_leaves_a_consistent_closed_file(small_disk, tmp_path):
+    """The results directory (only) fills up under a running job: HDF5 cannot flush, the worker records a
+    retryable failure and exits (HDF5 cannot close a file whose flush failed); once space is freed the job
+    resumes and its downloaded file opens with plain h5py and equals an uninterrupted run."""
     import h5py
 
-    config = {**MEDIUM, "seed": 8}
-    server = ServerProcess(small_disk / "data", workers=1, ERSIM_TOY_OUTPUT_SECONDS="0.02").start()
+    config = {**MEDIUM, "n_particles": 200, "seed": 8}  # 64 KiB chunks of 13 frames: the file grows as it runs
+    data_dir = tmp_path / "data"
+    data_dir.mkdir()
+    (data_dir / "results").symlink_to(small_disk)  # the database stays on the roomy disk
+    server = ServerProcess(data_dir, workers=1, ERSIM_TOY_OUTPUT_SECONDS="0.02").start()
     try:
         with server.client() as http:
             job_id = http.post("/jobs", json={"config": config, "max_attempts": 20}).json()["id"]
             wait_for(lambda: http.get(f"/jobs/{job_id}").json()["progress"]["fraction"] > 0.1, 60, what="progress")
             filler = fill_disk(small_disk)
-            wait_for(
-                lambda: (j := http.get(f"/jobs/{job_id}").json())["failures"] + j["lost_leases"] >= 1,
-                30,
-                what="the full disk to end the first attempt",
-            )
+            failed = wait_for(lambda: (j := http.get(f"/jobs/{job_id}").json())["failures"] >= 1 and j, 30)
             filler.unlink()
+            assert "No space left on device" in failed["error"] or "errno = 28" in failed["error"], failed["error"]
             done = wait_for(
                 lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] in ("completed", "failed") and j, 90
             )
             assert done["status"] == "completed", done["error"]
-            assert done["attempts"] >= 2  # the full disk ended the first attempt
             download = http.get(f"/jobs/{job_id}/result.h5")
             assert download.status_code == 200
     finally:
@@ -305,3 +307,5 @@ def test_a_writer_stopped_by_a_full_disk_leaves_a_consistent_closed_file(small_d
     with h5py.File(path, "r") as f:  # plain h5py, no SWMR: the writer closed the file
         assert "observables/eta_T/value" in f
     assert_same_as_uninterrupted(path, config, tmp_path)
+    log = server.log_path.read_text()
+    assert "results storage failed" in log and "exited with 4" in log and "exited with -11" not in log, log
