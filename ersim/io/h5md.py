@@ -576,6 +576,12 @@ class RunWriter:
         self.close()
 
 
+def closed_copy(path, dest) -> None:
+    """Write to the new file ``dest`` the results file ``path`` as of its last checkpoint, closed: a file
+    that a writer left open when it died (HDF5 refuses to open it without SWMR) becomes a plain HDF5 file."""
+    _copy_to_checkpoint(Path(path), Path(dest))
+
+
 def _rebuild_after_crash(path: Path) -> None:
     """Copy a crashed writer's file up to its last checkpoint into a fresh file that replaces it."""
     _remove_stale_temporaries(path)

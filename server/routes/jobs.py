@@ -3,14 +3,20 @@
 from __future__ import annotations
 
 import re
+import shutil
+import tempfile
+from pathlib import Path as FilePath
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse
 from pydantic import BeforeValidator, ValidationError
+from starlette.background import BackgroundTask
 
 from ersim.config import SimulationConfig
+from ersim.io.h5md import closed_copy
+from ersim.io.readers import file_state
 from server import results
 from server.deps import get_settings, get_store
 from server.errors import PROBLEM_JSON, ApiError, unprocessable, validation_errors
@@ -410,4 +416,18 @@ def download_result(job_id: JobId, store: StoreDep, settings: SettingsDep):
             "or read /observables and /trajectory meanwhile",
         )
     path = results.existing_file(job, settings.data_dir)
+    if file_state(path)["open_for_write"]:  # its writer died: send a closed copy as of the last checkpoint
+        folder = FilePath(tempfile.mkdtemp(prefix="ersim-download-"))
+        try:
+            closed_copy(path, folder / path.name)
+        except BaseException:
+            shutil.rmtree(folder, ignore_errors=True)
+            raise
+        path = folder / path.name
+        return FileResponse(
+            path,
+            media_type="application/x-hdf5",
+            filename=f"job-{job.id}.h5",
+            background=BackgroundTask(shutil.rmtree, folder, ignore_errors=True),
+        )
     return FileResponse(path, media_type="application/x-hdf5", filename=f"job-{job.id}.h5")

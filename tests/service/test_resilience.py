@@ -309,3 +309,35 @@ def test_a_writer_stopped_by_a_full_disk_leaves_a_consistent_closed_file(small_d
     assert_same_as_uninterrupted(path, config, tmp_path)
     log = server.log_path.read_text()
     assert "results storage failed" in log and "exited with 4" in log and "exited with -11" not in log, log
+
+
+def test_the_file_of_a_job_whose_writer_died_downloads_as_a_closed_file(tmp_path):
+    """kill -9 of the worker on the job's last allowed attempt: the job fails with its file still marked
+    "open for SWMR write"; the download is a closed copy as of the last checkpoint."""
+    import h5py
+
+    server = ServerProcess(tmp_path / "data", workers=1, ERSIM_TOY_OUTPUT_SECONDS="0.02").start()
+    try:
+        with server.client() as http:
+            job_id = http.post("/jobs", json={"config": {**MEDIUM, "seed": 6}, "max_attempts": 1}).json()["id"]
+            job = wait_for(
+                lambda: (j := http.get(f"/jobs/{job_id}").json())["progress"]["fraction"] > 0.2 and j,
+                60,
+                what="progress",
+            )
+            os.kill(int(job["worker"].split(":")[1]), signal.SIGKILL)
+            failed = wait_for(lambda: (j := http.get(f"/jobs/{job_id}").json())["status"] == "failed" and j, 60)
+            assert "lease lost" in failed["error"]
+            on_disk = result_file(server.data_dir / "results", job_id)
+            with pytest.raises(OSError, match="already open for"):
+                h5py.File(on_disk, "r").close()  # what a plain reader of the file itself meets
+            download = http.get(f"/jobs/{job_id}/result.h5")
+            assert download.status_code == 200
+    finally:
+        server.stop()
+    path = tmp_path / "downloaded.h5"
+    path.write_bytes(download.content)
+    with h5py.File(path, "r") as f:
+        n = f["observables/eta_T/step"].shape[0]
+    progress = io.read_progress(path)
+    assert n >= 0.2 * 120 and progress["step"] == progress["checkpoint_step"]  # cut at the last checkpoint
