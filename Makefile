@@ -1,15 +1,15 @@
-# ersim: the two commands of the README are `make run` and `make test`.
+# ersim: the two commands of the README are `make run` and `make test`; `make lint` is the CI's other gate.
 PYTHON ?= python3
 VENV   ?= .venv
 PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed
 
-.PHONY: install run test bench clean browser
+.PHONY: install run test lint bench clean browser
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet -e '.[test,lint]'
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -27,6 +27,12 @@ browser:
 
 test: $(STAMP) browser
 	$(PY) -m pytest -q
+
+# style (ruff) and the one-way import layers of pyproject.toml (import-linter); typing (mypy) joins here
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/lint-imports
 
 bench: $(STAMP)
 	$(PY) -m benchmarks.run_all

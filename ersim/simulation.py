@@ -18,8 +18,9 @@ from threadpoolctl import threadpool_limits
 from ersim.config import SimulationConfig
 from ersim.dynamics.integrator import IntegratorSettings, IntegratorState, ShearedCellIntegrator
 from ersim.dynamics.model import MonolayerModel
-from ersim.geometry import check_no_overlap, random_monolayer, wrap_positions
+from ersim.geometry import check_no_overlap, minimum_gap, random_monolayer, wrap_positions
 from ersim.io import RunWriter, read_config
+from ersim.rheology import RHEOLOGY_NAMES, monolayer_rheology
 
 #: The chained start of the paper (Fig. 4(b)): a field-only run from the random start to t = 0.2 at
 #: Ma = 1e-3 (time in 1/gamma_dot at that Ma), used as the initial configuration at small Ma.
@@ -35,6 +36,35 @@ class Progress:
     time: float
     fraction: float
     finished: bool
+
+
+def observables(model: MonolayerModel, positions: np.ndarray, strain: float) -> dict[str, float]:
+    """The observables of physics.md at one configuration: the rheology (paper Eqs. 35-40) of the model's
+    stresslets and electrostatic virial, ``energy`` and ``min_gap``.
+
+    ``energy`` is the electrostatic energy per particle W/N in units of 4 pi eps a^3 beta E^2
+    (an isolated sphere: -1/2; NaN without a field); ``min_gap`` is the smallest surface gap r/a - 2.
+    Without shear the viscosities are undefined and stored as NaN.
+    """
+    snap = model.snapshot(positions, strain)
+    es, sol = snap.electrostatics, snap.hydrodynamics
+    obs: dict[str, float] = {}
+    if model.config.shear:
+        virial = np.zeros((3, 3)) if es is None else es.virial
+        obs.update(
+            monolayer_rheology(
+                sol.stresslets_hydrodynamic,
+                sol.stresslets_interparticle,
+                virial,
+                model.config.area_fraction,
+                model.config.mason_number,
+            )
+        )
+    else:
+        obs.update(dict.fromkeys(RHEOLOGY_NAMES, math.nan))
+    obs["energy"] = math.nan if es is None else float(es.energy) / positions.shape[0]
+    obs["min_gap"] = minimum_gap(positions, snap.lattice)
+    return obs
 
 
 def run_settings(config: SimulationConfig, settings: IntegratorSettings | None = None) -> IntegratorSettings:
@@ -181,8 +211,7 @@ def _progress(state: IntegratorState, config: SimulationConfig, frame: int, time
 def _record(writer: RunWriter, model: MonolayerModel, state: IntegratorState, contact_pushes: int) -> None:
     """One frame and its observables; ``contact_pushes``: pair pushes of the contact projection since the
     previous frame (the integrator's count, so a resumed run records the same numbers)."""
-    snap = model.snapshot(state.positions, state.strain)
-    values = dict(snap.observables)
+    values = observables(model, state.positions, state.strain)
     values["dt"] = state.dt
     values["contact_pushes"] = float(contact_pushes)
     writer.append_frame(state.step, state.time, model.lattice(state.strain), state.positions)

@@ -11,8 +11,10 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from server.settings import Settings
+if TYPE_CHECKING:  # imported when a command runs, so that ``ersim --help`` stays quick
+    from server.settings import Settings
 
 log = logging.getLogger("ersim.serve")
 
@@ -101,12 +103,18 @@ class WorkerSupervisor:
 
 
 def _settings(args: argparse.Namespace, names: tuple[str, ...]) -> Settings:
+    from server.settings import Settings
+
     overrides = {name: getattr(args, name) for name in names if getattr(args, name, None) is not None}
     return Settings(**overrides)
 
 
 def serve_main(argv: list[str] | None = None) -> int:
-    """``ersim serve``: migrate, start K workers, serve the API with uvicorn until interrupted."""
+    """Start the job API server with its worker processes.
+
+    ``ersim serve``: migrate, start K workers, serve the API with uvicorn until interrupted (the first line
+    of this docstring is the command's line in ``ersim --help``).
+    """
     parser = argparse.ArgumentParser(prog="ersim serve", description="Serve the job API with worker processes.")
     parser.add_argument("--host", help="bind address (default 127.0.0.1)")
     parser.add_argument("--port", type=int, help="port (default 8000)")
@@ -166,7 +174,10 @@ def serve_main(argv: list[str] | None = None) -> int:
 
 
 def db_main(argv: list[str] | None = None) -> int:
-    """``ersim db upgrade|downgrade|current``: manage the job store's schema."""
+    """Manage the job database schema (upgrade, downgrade, current).
+
+    ``ersim db upgrade|downgrade|current`` through Alembic.
+    """
     parser = argparse.ArgumentParser(prog="ersim db", description="Manage the job database schema (Alembic).")
     parser.add_argument("action", choices=("upgrade", "downgrade", "current"))
     parser.add_argument("revision", nargs="?", help="target revision (upgrade: default head)")

@@ -1,21 +1,14 @@
-"""Read a job's HDF5 file through ``ersim.io`` for the API, mapping file states to HTTP errors."""
+"""A job's HDF5 file for the API: where it is, and the one mapping of its file states to HTTP errors."""
 
 from __future__ import annotations
 
-import importlib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from server.errors import ApiError
 from server.settings import RESULTS_SUBDIR
 from server.store.models import Job
-
-
-def results_library(module: str = "ersim.io"):
-    """The ``ersim.io`` module, or another reader ``module`` of ersim (503 when it is not installed)."""
-    try:
-        return importlib.import_module(module)
-    except ImportError as exc:
-        raise ApiError(503, f"results library not available: {exc}") from exc
 
 
 def existing_file(job: Job, data_dir: Path) -> Path:
@@ -27,16 +20,21 @@ def existing_file(job: Job, data_dir: Path) -> Path:
     return path
 
 
-def read(job: Job, data_dir: Path, function: str, module: str = "ersim.io", **kwargs):
-    """Call ``<module>.<function>(path, **kwargs)`` (default ``ersim.io``) on the job's file.
+@contextmanager
+def reading(job: Job, data_dir: Path) -> Iterator[Path]:
+    """The job's results file (:func:`existing_file`) for the readers called in the block, whose errors
+    become HTTP errors here:
 
-    A file still being created (or rebuilt by a resuming worker) is answered 503 with Retry-After;
-    a request the reader rejects (ValueError, e.g. too few samples) is answered 409 with its message.
+    * no file yet: 409 (from :func:`existing_file`);
+    * a file still being created, or rebuilt by a resuming worker (OSError, KeyError): 503 with Retry-After;
+    * a request the data cannot answer (ValueError, e.g. too few samples or no frames yet): 409 with its
+      message.
+
+    Usage: ``with reading(job, data_dir) as path: summary = rheology_summary(path)``.
     """
-    library = results_library(module)
     path = existing_file(job, data_dir)
     try:
-        return getattr(library, function)(path, **kwargs)
+        yield path
     except (OSError, KeyError) as exc:
         raise ApiError(
             503, f"results file of job {job.id} is not readable right now ({exc}); retry", headers={"Retry-After": "1"}

@@ -8,9 +8,9 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from ersim.analysis import SUMMARY_NAMES
 from ersim.config import SimulationConfig
 from ersim.io import OBSERVABLE_NAMES as ALL_OBSERVABLE_NAMES
-from ersim.io import SUMMARY_NAMES
 from ersim.rheology.microstructure import STRUCTURE_NAMES
 from server.store.models import Job, JobStatus, Sweep
 

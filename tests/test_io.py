@@ -14,6 +14,7 @@ import h5py
 import numpy as np
 import pytest
 
+from ersim.analysis import rheology_summary
 from ersim.config import SimulationConfig
 from ersim.io import (
     OBSERVABLE_NAMES,
@@ -23,7 +24,6 @@ from ersim.io import (
     read_observables,
     read_progress,
     read_trajectory,
-    rheology_summary,
 )
 
 N = 5

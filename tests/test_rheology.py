@@ -307,9 +307,9 @@ def test_contact_clusters_of_a_packing_a_flow_aligned_row_and_a_self_touching_sp
 def test_structure_averages_read_the_frames_after_the_transient(tmp_path):
     """Frames before the transient are skipped: a file whose early frames are a packing and later ones a
     dilute gas averages to the gas (no contacts) only."""
+    from ersim.analysis import structure_averages
     from ersim.config import SimulationConfig
     from ersim.io import RunWriter
-    from ersim.rheology.microstructure import structure_averages
 
     packed, lattice = _triangular_lattice(2.05, 4, 2)
     dilute, wide = packed * 2.0, lattice * np.diag([2.0, 2.0, 1.0])  # spacing 4.1: no pair near contact

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from ersim.reproduce import paper_cases, select_cases
+from ersim.paper import paper_cases, select_cases
 
 
 def ersim(*args, cwd):
@@ -81,8 +81,8 @@ def test_paper_cases_match_the_tables():
 
 
 def test_convergence_study_varies_one_factor_at_a_time():
+    from ersim.cli.reproduce.convergence import study_variants
     from ersim.config import SimulationConfig
-    from ersim.convergence import study_variants
 
     base = SimulationConfig(n_particles=25, area_fraction=0.4, mason=1e-4, duration=10.1, seed=1, initial="chained")
     variants = study_variants(
@@ -174,7 +174,7 @@ def test_convergence_command_prints_the_study_beside_the_paper(tmp_path):
 
 
 def test_cases_by_name_picks_rows_in_order_and_names_unknown_ones():
-    from ersim.reproduce import cases_by_name
+    from ersim.paper import cases_by_name
 
     picked = cases_by_name(["n50_rect_2x1_ff_ma1e-4", "n49_square_ff_ma1e-3"])
     assert [(c.n, c.cell, c.mason, c.duration) for c in picked] == [
@@ -190,9 +190,10 @@ def test_ensemble_averages_pool_seeds_with_a_student_t_interval(tmp_path):
     """One run: its own block average; several: mean of the run means +- t_{0.975,n-1} s / sqrt(n)."""
     from scipy.stats import t as student_t
 
+    from ersim.analysis import ensemble_averages, rheology_summary
+    from ersim.cli.reproduce.runs import case_path
     from ersim.config import SimulationConfig
-    from ersim.io import rheology_summary
-    from ersim.reproduce import case_path, cases_by_name, ensemble_averages
+    from ersim.paper import cases_by_name
     from ersim.simulation import run_simulation
 
     case = cases_by_name(["n25_square_ff_ma1e-1"])[0]
@@ -249,7 +250,8 @@ def test_reproduce_rejects_bad_window_and_seeds_before_running(tmp_path, bad, me
 def test_per_seed_table_lists_each_run_beside_the_paper():
     import io
 
-    from ersim.reproduce import cases_by_name, print_per_seed
+    from ersim.cli.reproduce.tables import print_per_seed
+    from ersim.paper import cases_by_name
 
     case = cases_by_name(["n25_square_ff_ma1e-1"])[0]
     averages = {case.name: {"eta_T": {"mean": 3.35, "ci95": 0.17, "runs": 3, "per_run": [3.377, 3.271, 3.395]}}}

@@ -11,7 +11,7 @@ from ersim.dynamics.model import MonolayerModel
 from ersim.electro import two_sphere_force_functions
 from ersim.hydro import resistance_scalars
 from ersim.io import read_observables, read_trajectory
-from ersim.simulation import Progress, run_simulation
+from ersim.simulation import Progress, observables, run_simulation
 
 SMALL = dict(n_particles=6, area_fraction=0.3, seed=5)
 
@@ -91,11 +91,11 @@ def test_strain_reset_does_not_change_observables():
     from ersim.geometry import random_monolayer
 
     pos = random_monolayer(6, model.lattice(0.45), seed=3)
-    a = model.snapshot(pos, 0.45)
-    b = model.snapshot(pos + rng.integers(-1, 2, (6, 1)) * model.lattice(-0.55)[0], -0.55)
-    for name, value in a.observables.items():
-        assert b.observables[name] == pytest.approx(value, rel=1e-9, abs=1e-12), name
-    assert np.allclose(a.velocities, b.velocities, rtol=1e-9, atol=1e-12)
+    shifted = pos + rng.integers(-1, 2, (6, 1)) * model.lattice(-0.55)[0]
+    a, b = observables(model, pos, 0.45), observables(model, shifted, -0.55)
+    for name, value in a.items():
+        assert b[name] == pytest.approx(value, rel=1e-9, abs=1e-12), name
+    assert np.allclose(model.velocity(pos, 0.45), model.velocity(shifted, -0.55), rtol=1e-9, atol=1e-12)
 
 
 @pytest.mark.parametrize("near_field", [False, True])
@@ -213,8 +213,8 @@ def test_stress_power_is_dissipation_plus_energy_rate(near_field):
         ]
     )  # others >= 0.25 apart
     lattice = model.lattice(strain)
-    snap = model.snapshot(pos, strain)
-    assert snap.observables["min_gap"] == pytest.approx(0.08)
+    obs = observables(model, pos, strain)
+    assert obs["min_gap"] == pytest.approx(0.08)
 
     sol = model._hydrodynamics(pos, lattice, model._electrostatics(pos, lattice))
     n = cfg.n_particles
@@ -236,5 +236,5 @@ def test_stress_power_is_dissipation_plus_energy_rate(near_field):
     beta = 0.5  # eps_p / eps = 4
     phi = cfg.area_fraction
     predicted = phi / (2 * math.pi * n) * dissipation + phi / (n * beta * cfg.mason_number) * energy_rate
-    assert snap.observables["eta_T"] - 1.0 == pytest.approx(predicted, rel=1e-6)
-    assert abs(snap.observables["eta_xF"]) > 0.05 * abs(snap.observables["eta_T"])  # the field term matters
+    assert obs["eta_T"] - 1.0 == pytest.approx(predicted, rel=1e-6)
+    assert abs(obs["eta_xF"]) > 0.05 * abs(obs["eta_T"])  # the field term matters

@@ -11,8 +11,10 @@ import argparse
 import logging
 import signal
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from server.settings import Settings
+if TYPE_CHECKING:  # imported when the command runs, so that ``ersim --help`` stays quick
+    from server.settings import Settings
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -49,6 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def settings_from_args(args: argparse.Namespace) -> Settings:
     """Settings from the environment, overridden by the options given on the command line."""
+    from server.settings import Settings
+
     names = (
         "data_dir",
         "database_url",
@@ -66,6 +70,10 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one job worker process against a data directory.
+
+    ``ersim worker``: claim jobs from the store and run them until stopped.
+    """
     args = build_parser().parse_args(argv)
     settings = settings_from_args(args)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s[%(process)d] %(message)s")

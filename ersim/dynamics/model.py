@@ -9,15 +9,13 @@ Time is in 1/gamma_dot. A field-only run (``shear = false``) keeps the same unit
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ersim import electro, hydro
 from ersim.config import SimulationConfig
-from ersim.geometry import minimum_gap, monolayer_cell, sheared_lattice
-from ersim.rheology import RHEOLOGY_NAMES, monolayer_rheology
+from ersim.geometry import monolayer_cell, sheared_lattice
 
 #: Direction of the applied field (physics.md: E along y, orthogonal to the flow).
 FIELD_DIRECTION = (0.0, 1.0, 0.0)
@@ -25,14 +23,21 @@ FIELD_DIRECTION = (0.0, 1.0, 0.0)
 
 @dataclass(frozen=True)
 class Snapshot:
-    """Forces, velocities and stresses of one configuration."""
+    """Electrostatics and hydrodynamics of one configuration (the stresses are composed from them above
+    this layer, by ersim.simulation)."""
 
-    velocities: np.ndarray  # (N, 3) [a gamma_dot], imposed flow included
-    observables: dict[str, float]
+    lattice: np.ndarray  # (3, 3) rows are the lattice vectors [a]
+    electrostatics: electro.ElectrostaticResult | None  # None without a field
+    hydrodynamics: hydro.HydroSolution
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """(N, 3) [a gamma_dot], imposed flow included."""
+        return self.hydrodynamics.velocities
 
 
 class MonolayerModel:
-    """Velocity field and observables of the sheared ER monolayer of one :class:`SimulationConfig`."""
+    """Velocity field, electrostatics and hydrodynamics of the sheared ER monolayer of one :class:`SimulationConfig`."""
 
     def __init__(self, config: SimulationConfig):
         self.config = config
@@ -61,30 +66,7 @@ class MonolayerModel:
         return self._hydrodynamics(positions, lattice, self._electrostatics(positions, lattice)).velocities
 
     def snapshot(self, positions: np.ndarray, strain: float) -> Snapshot:
-        """Velocities and the observables of physics.md at one configuration.
-
-        ``energy`` is the electrostatic energy per particle W/N in units of 4 pi eps a^3 beta E^2
-        (an isolated sphere: -1/2; NaN without a field); ``min_gap`` is the smallest surface gap r/a - 2.
-        Without shear the viscosities are undefined and stored as NaN.
-        """
+        """Electrostatic result and hydrodynamic solution (paper Eq. 5) at one configuration."""
         lattice = self.lattice(strain)
         es = self._electrostatics(positions, lattice)
-        sol = self._hydrodynamics(positions, lattice, es)
-        n = positions.shape[0]
-        obs: dict[str, float] = {}
-        if self.config.shear:
-            virial = np.zeros((3, 3)) if es is None else es.virial
-            obs.update(
-                monolayer_rheology(
-                    sol.stresslets_hydrodynamic,
-                    sol.stresslets_interparticle,
-                    virial,
-                    self.config.area_fraction,
-                    self.config.mason_number,
-                )
-            )
-        else:
-            obs.update(dict.fromkeys(RHEOLOGY_NAMES, math.nan))
-        obs["energy"] = math.nan if es is None else float(es.energy) / n
-        obs["min_gap"] = minimum_gap(positions, lattice)
-        return Snapshot(velocities=sol.velocities, observables=obs)
+        return Snapshot(lattice=lattice, electrostatics=es, hydrodynamics=self._hydrodynamics(positions, lattice, es))

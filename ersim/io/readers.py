@@ -25,26 +25,9 @@ from ersim.io.h5md import (
     series_groups,
     series_length,
 )
-from ersim.rheology.averages import block_average, default_transient
 
 _POSITION = "particles/all/position"
 _EDGES = "particles/all/box/edges"
-
-#: Observables summarised by :func:`rheology_summary` (and ``ersim summary``), in table order.
-SUMMARY_NAMES: tuple[str, ...] = (
-    "eta_T",
-    "eta_H",
-    "eta_SP",
-    "eta_xF",
-    "eta_ER",
-    "chi_T",
-    "chi_H",
-    "chi_ER",
-    "chi_SP",
-    "chi_xF",
-    "energy",
-)
-
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
@@ -213,55 +196,11 @@ def read_progress(path) -> dict:
     }
 
 
-def time_averages(path, transient=None) -> tuple[dict, dict]:
-    """Block averages (ersim.rheology.averages.block_average) of the SUMMARY_NAMES after the transient.
-
-    Args:
-        transient: samples with time < transient are discarded (None: ``default_transient`` of the
-            configured duration T, i.e. min(1, 0.1 T)).
-    Returns:
-        (window, averages): window = {"start", "stop", "n_samples"} with ``stop`` the last sample time used
-        and ``n_samples`` the largest sample count among the names; averages = {name: BlockAverage} for
-        the names with at least two samples in the window, all finite (others are left out).
-    """
-    if transient is not None and (
-        isinstance(transient, bool) or not isinstance(transient, numbers.Real) or not math.isfinite(transient)
-    ):
-        raise ValueError(f"transient must be a finite real number or None, got {transient!r}")
-    if transient is None:
-        transient = default_transient(read_config(path)["duration"])
-    series = read_observables(path)
-    start, stop, n_samples, averages = float(transient), float(transient), 0, {}
-    for name in (name for name in SUMMARY_NAMES if name in series):
-        keep = series[name]["time"] >= start
-        samples = series[name]["value"][keep]
-        if samples.size < 2 or not np.isfinite(samples).all():
-            continue
-        averages[name] = block_average(samples)
-        n_samples = max(n_samples, int(samples.size))
-        stop = max(stop, float(series[name]["time"][keep][-1]))
-    return {"start": start, "stop": stop, "n_samples": n_samples}, averages
-
-
-def rheology_summary(path, transient=None) -> dict:
-    """Time-averaged rheology of a run: mean and 95% half-width (block averaging) per observable.
-
-    Returns {"window": {"start": float, "stop": float, "n_samples": int},
-    "values": {name: {"mean": float, "ci95": float}}}; see :func:`time_averages` for the window and
-    which names appear.
-    """
-    window, averages = time_averages(path, transient)
-    return {"window": window, "values": {name: {"mean": a.mean, "ci95": a.ci95} for name, a in averages.items()}}
-
-
 __all__ = [
-    "SUMMARY_NAMES",
     "NotAnErsimFileError",
     "open_results",
     "read_config",
     "read_observables",
     "read_progress",
     "read_trajectory",
-    "rheology_summary",
-    "time_averages",
 ]

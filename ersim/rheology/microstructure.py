@@ -26,8 +26,8 @@ spanning the cell carry the hydrodynamic stress at small Ma). Per frame:
 * ``network``: 1 when a cluster winds along two independent lattice vectors (a network spanning the
   plane, paper Fig. 13(a)); else 0.
 
-:func:`structure_averages` averages all of these over the frames of a results file after the transient
-(so ``spanning`` and ``network`` become the fractions of the time with such a cluster).
+:func:`ersim.analysis.structure_averages` averages all of these over the frames of a results file after the
+transient (so ``spanning`` and ``network`` become the fractions of the time with such a cluster).
 """
 
 from __future__ import annotations
@@ -46,14 +46,15 @@ CLUSTER_NAMES = ("clusters", "largest_cluster", "spanning", "network")
 STRUCTURE_NAMES = FABRIC_NAMES + CLUSTER_NAMES
 
 
-def _check_contact_gap(contact_gap) -> None:
+def check_contact_gap(contact_gap) -> None:
+    """ValueError unless ``contact_gap`` [a] is a positive finite number."""
     if isinstance(contact_gap, bool) or not (isinstance(contact_gap, (int, float)) and 0.0 < contact_gap < math.inf):
         raise ValueError(f"contact_gap must be a positive finite number, got {contact_gap!r}")
 
 
 def contact_fabric(positions: np.ndarray, lattice: np.ndarray | None, contact_gap: float = CONTACT_GAP) -> dict:
     """The fabric quantities of the module docstring for one frame (NaN but ``coordination`` = 0 with no pair)."""
-    _check_contact_gap(contact_gap)
+    check_contact_gap(contact_gap)
     positions = np.asarray(positions, dtype=np.float64)
     return _fabric(pairs_within(positions, lattice, 2.0 + contact_gap), positions.shape[0])
 
@@ -83,7 +84,7 @@ def contact_clusters(positions: np.ndarray, lattice: np.ndarray | None, contact_
     the lattice vectors. The rank of a cluster's windings is 0 (finite), 1 (a chain or band spanning the
     cell in one direction) or 2 (a network).
     """
-    _check_contact_gap(contact_gap)
+    check_contact_gap(contact_gap)
     positions = np.asarray(positions, dtype=np.float64)
     return _clusters(pairs_within(positions, lattice, 2.0 + contact_gap), positions, lattice)
 
@@ -127,28 +128,9 @@ def _clusters(pairs: PairList, positions: np.ndarray, lattice: np.ndarray | None
     }
 
 
-def structure_averages(path, transient: float | None = None, stride: int = 1, contact_gap: float = CONTACT_GAP) -> dict:
-    """Frame averages of :func:`contact_fabric` and :func:`contact_clusters` over the frames at t >= transient.
-
-    ``transient`` None: ``default_transient`` of the run's duration (as the rheology averages);
-    ``stride`` takes every stride-th frame. Returns {"frames": F, "transient": start used, "contact_gap": ...,
-    name: mean} with the fabric means over frames that have near-contact pairs (``coordination`` and the
-    cluster quantities over all frames).
-    """
-    from ersim.io import read_config, read_trajectory
-    from ersim.rheology.averages import default_transient
-
-    _check_contact_gap(contact_gap)
-    if transient is None:
-        transient = default_transient(read_config(path)["duration"])
-    frames = read_trajectory(path, start=transient, stride=stride)
-    rows = []
-    for positions, box in zip(frames["positions"], frames["box"]):  # one pair search per frame for both
-        pairs = pairs_within(positions, box, 2.0 + contact_gap)
-        rows.append(_fabric(pairs, positions.shape[0]) | _clusters(pairs, positions, box))
-    out: dict = {"frames": len(rows), "transient": float(transient), "contact_gap": contact_gap}
-    for name in STRUCTURE_NAMES:
-        values = np.array([row[name] for row in rows], dtype=np.float64)
-        finite = values[np.isfinite(values)]
-        out[name] = float(finite.mean()) if finite.size else math.nan
-    return out
+def frame_structure(positions: np.ndarray, lattice: np.ndarray | None, contact_gap: float = CONTACT_GAP) -> dict:
+    """:func:`contact_fabric` and :func:`contact_clusters` of one frame from a single pair search."""
+    check_contact_gap(contact_gap)
+    positions = np.asarray(positions, dtype=np.float64)
+    pairs = pairs_within(positions, lattice, 2.0 + contact_gap)
+    return _fabric(pairs, positions.shape[0]) | _clusters(pairs, positions, lattice)

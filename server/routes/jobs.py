@@ -10,7 +10,9 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse
 from pydantic import ValidationError
 
+from ersim.analysis import rheology_summary, structure_averages
 from ersim.config import SimulationConfig
+from ersim.io import read_observables, read_trajectory
 from server import results
 from server.deps import get_settings, get_store
 from server.errors import PROBLEM_JSON, ApiError, unprocessable, validation_errors
@@ -200,7 +202,8 @@ def get_rheology(
     transient: Annotated[float | None, Query(ge=0.0, le=1e12, description="simulated time skipped")] = None,
 ):
     job = load_job(store, job_id)
-    summary = results.read(job, settings.data_dir, "rheology_summary", transient=transient)
+    with results.reading(job, settings.data_dir) as path:
+        summary = rheology_summary(path, transient=transient)
     window = summary["window"]
     values = {
         name: Estimate(mean=finite_or_none(item["mean"]), ci95=finite_or_none(item["ci95"]))
@@ -235,15 +238,8 @@ def get_structure(
     stride: StrideQuery = 1,
 ):
     job = load_job(store, job_id)
-    structure = results.read(
-        job,
-        settings.data_dir,
-        "structure_averages",
-        module="ersim.rheology.microstructure",
-        transient=transient,
-        stride=stride,
-        contact_gap=contact_gap,
-    )
+    with results.reading(job, settings.data_dir) as path:
+        structure = structure_averages(path, transient=transient, stride=stride, contact_gap=contact_gap)
     return StructureOut(
         job_id=job.id,
         status=JobStatus(job.status),
@@ -299,15 +295,8 @@ def get_observables(
     _check_window(start, stop)
     job = load_job(store, job_id)
     # without names: every series the file holds (a file of an older layout lacks chi_SP and chi_xF)
-    data = results.read(
-        job,
-        settings.data_dir,
-        "read_observables",
-        names=wanted if names else None,
-        start=start,
-        stop=stop,
-        stride=stride,
-    )
+    with results.reading(job, settings.data_dir) as path:
+        data = read_observables(path, names=wanted if names else None, start=start, stop=stop, stride=stride)
     total = sum(len(series["value"]) for series in data.values())
     if total > settings.max_series_points:
         raise unprocessable(
@@ -352,10 +341,11 @@ def get_trajectory(
     n_particles = int(job.config["n_particles"])
     limit = min(max_frames, settings.max_trajectory_frames, max(1, settings.max_trajectory_values // (3 * n_particles)))
     read = dict(start=start, stop=stop, stride=stride)
-    data = results.read(job, settings.data_dir, "read_trajectory", max_frames=limit + 1, **read)
-    subsampled = len(data["time"]) > limit
-    if subsampled:
-        data = results.read(job, settings.data_dir, "read_trajectory", max_frames=limit, **read)
+    with results.reading(job, settings.data_dir) as path:
+        data = read_trajectory(path, max_frames=limit + 1, **read)
+        subsampled = len(data["time"]) > limit
+        if subsampled:
+            data = read_trajectory(path, max_frames=limit, **read)
     frames = [
         Frame(step=int(step), time=float(time), box=box.tolist(), positions=positions.tolist())
         for step, time, box, positions in zip(data["step"], data["time"], data["box"], data["positions"])

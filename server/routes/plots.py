@@ -1,23 +1,25 @@
 """``/jobs/{id}/plots/*`` and ``/sweeps/{id}/plots/*``: the paper's figures of a job or a sweep as PNG or SVG.
 
-Figures come from :mod:`ersim.plots` (time traces, paper Figs. 7-9; energy, Fig. 14; snapshot, Figs. 4 and
-10-13; flow curve with Bingham fit, Figs. 5-6; normal stress, Fig. 15), drawn from the same results files
-and through the same job lookup and error mapping as the JSON endpoints of :mod:`server.routes.jobs`.
+Figures come from :mod:`ersim.analysis.plots` (time traces, paper Figs. 7-9; energy, Fig. 14; snapshot,
+Figs. 4 and 10-13; flow curve with Bingham fit, Figs. 5-6; normal stress, Fig. 15), drawn from the same
+results files and through the same job lookup and error mapping (:func:`server.results.reading`) as the JSON
+endpoints of :mod:`server.routes.jobs`; the paper's values come from :mod:`ersim.paper`.
 """
 
 from __future__ import annotations
 
 import io
-import math
 import threading
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Path, Query, Response
 
+from ersim.analysis import rheology_summary
+from ersim.paper import paper_points
 from server import results
 from server.errors import ApiError, unprocessable
 from server.routes.jobs import MAX_ID, JobId, SettingsDep, StoreDep, load_job, problem_responses
-from server.store.models import Job, Sweep
+from server.store.models import Sweep
 from server.store.queue import JobNotFound
 
 jobs_router = APIRouter(prefix="/jobs", tags=["plots"])
@@ -68,23 +70,6 @@ def _image(data: bytes, fmt: str, finished: bool) -> Response:
     return Response(data, media_type=MEDIA_TYPES[fmt], headers={"Cache-Control": cache})
 
 
-def _job_figure(job: Job, settings, build_from_path, fmt: str, width: int | None) -> bytes:
-    """Render ``build_from_path(path)`` for the job's results file, with the file states of server.results.
-
-    No file yet: 409; a file being created or rebuilt (OSError, KeyError): 503 with Retry-After; a figure
-    the data cannot give (ValueError, e.g. no frames yet): 409 with its message.
-    """
-    path = results.existing_file(job, settings.data_dir)
-    try:
-        return render(lambda: build_from_path(path), fmt, width)
-    except (OSError, KeyError) as exc:
-        raise ApiError(
-            503, f"results file of job {job.id} is not readable right now ({exc}); retry", headers={"Retry-After": "1"}
-        ) from exc
-    except ValueError as exc:
-        raise ApiError(409, f"job {job.id}: {exc}") from exc
-
-
 @jobs_router.get(
     "/{job_id}/plots/{kind}.{fmt}",
     response_class=Response,
@@ -101,7 +86,7 @@ def job_plot(
     time: Annotated[float | None, Query(ge=0.0, le=1e12, description="snapshot only: simulated time")] = None,
     width: WidthQuery = None,
 ):
-    from ersim import plots
+    from ersim.analysis import plots
 
     if time is not None and kind != "snapshot":
         raise unprocessable(
@@ -120,53 +105,9 @@ def job_plot(
         "energy": plots.energy_trace,
         "snapshot": lambda path: plots.snapshot(path, time),
     }[kind]
-    data = _job_figure(job, settings, build, fmt, width)
+    with results.reading(job, settings.data_dir) as path:
+        data = render(lambda: build(path), fmt, width)
     return _image(data, fmt, finished=job.finished_at is not None)
-
-
-def _cell_name(cell_aspect: float) -> str | None:
-    if math.isclose(cell_aspect, 1.0):
-        return "square"
-    if math.isclose(cell_aspect, 2.0):
-        return "rect_2x1"
-    return None
-
-
-def paper_points(base_config: dict, near_field: bool, names=PAPER_NAMES["flow_curve"]) -> list[dict] | None:
-    """The paper's values (Tables II, IV) of the case that a sweep reproduces, or None if it matches none.
-
-    A sweep matches when its base config is one of the paper's systems (N = 25 or 49 in a square cell,
-    or 50 in the 2:1 cell; phi_A = 0.4, eps_p/eps = 4, sheets 16 a apart, sheared) and ``near_field`` is
-    the setting of the plotted jobs. Returns one dict per finite Ma of that case with any of ``names``
-    printed: {"mason": Ma, name: {"mean", "ci95"}} (ci95 None where not printed).
-    """
-    from ersim.reproduce import paper_cases
-
-    cell = _cell_name(float(base_config.get("cell_aspect", 1.0)))
-    same_system = (
-        cell is not None
-        and math.isclose(float(base_config.get("area_fraction", 0.0)), 0.4)
-        and math.isclose(float(base_config.get("eps_ratio", 0.0)), 4.0)
-        and math.isclose(float(base_config.get("sheet_spacing", 0.0)), 16.0)
-        and base_config.get("shear", True)
-    )
-    if not same_system:
-        return None
-    points = [
-        {
-            "mason": case.mason,
-            **{
-                name: {"mean": case.paper[name][0], "ci95": case.paper[name][1]} for name in names if name in case.paper
-            },
-        }
-        for case in paper_cases()
-        if case.n == int(base_config.get("n_particles", 0))
-        and case.cell == cell
-        and case.near_field == near_field
-        and math.isfinite(case.mason)
-        and any(n in case.paper for n in names)
-    ]
-    return points or None
 
 
 def _load_sweep(store, sweep_id: int) -> Sweep:
@@ -183,7 +124,8 @@ def sweep_points(sweep: Sweep, data_dir, near_field: bool) -> list[dict]:
         if job.config["near_field"] != near_field or job.config["mason"] == "inf":
             continue
         try:
-            summary = results.read(job, data_dir, "rheology_summary")
+            with results.reading(job, data_dir) as path:
+                summary = rheology_summary(path)
         except ApiError:
             continue  # no file or no samples yet: no point so far
         points.append({"mason": float(job.config["mason"]), **summary["values"]})
@@ -210,7 +152,7 @@ def sweep_plot(
     paper: Annotated[bool, Query(description="overlay the paper's Table II when the sweep matches its case")] = True,
     width: WidthQuery = None,
 ):
-    from ersim import plots
+    from ersim.analysis import plots
 
     sweep = _load_sweep(store, sweep_id)
     settings_in_sweep = {bool(job.config["near_field"]) for job in sweep.jobs}

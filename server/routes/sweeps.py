@@ -7,6 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Path, Response
 from pydantic import ValidationError
 
+from ersim.analysis import rheology_summary
 from ersim.config import SimulationConfig
 from server import results
 from server.errors import ApiError, unprocessable, validation_errors
@@ -50,7 +51,8 @@ def _flow_curve(sweep, data_dir) -> list[FlowPoint]:
     for job in sweep.jobs:
         estimate = None
         try:
-            summary = results.read(job, data_dir, "rheology_summary")
+            with results.reading(job, data_dir) as path:
+                summary = rheology_summary(path)
         except ApiError:
             summary = None  # no file yet
         eta = None if summary is None else summary["values"].get("eta_T")

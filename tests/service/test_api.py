@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 from service_support import ServerProcess, wait_for
 
+from ersim.analysis import rheology_summary
+
 io = pytest.importorskip("ersim.io")
 toy_runner = pytest.importorskip("toy_runner")
 
@@ -58,7 +60,7 @@ def test_submit_run_poll_and_read_every_result(http, tmp_path):
     reference = reference_file(tmp_path, SMALL)
 
     rheology = http.get(f"/jobs/{job['id']}/rheology").json()
-    expected = io.rheology_summary(reference)
+    expected = rheology_summary(reference)
     assert rheology["provisional"] is False
     assert set(rheology["values"]) == {
         "eta_T",
@@ -97,7 +99,8 @@ def test_submit_run_poll_and_read_every_result(http, tmp_path):
     assert trajectory["subsampled"] is False
 
     structure = http.get(f"/jobs/{job['id']}/structure", params={"transient": 0.5, "contact_gap": 1.0}).json()
-    from ersim.rheology.microstructure import STRUCTURE_NAMES, structure_averages
+    from ersim.analysis import structure_averages
+    from ersim.rheology.microstructure import STRUCTURE_NAMES
 
     want = structure_averages(reference, transient=0.5, contact_gap=1.0)
     assert structure["provisional"] is False and structure["contact_gap"] == 1.0

@@ -1,4 +1,4 @@
-"""The batch client (ersim.client) and its CLI (ersim.client_cli) against a real server."""
+"""The batch client (ersim.client) and its CLI (ersim.cli.client) against a real server."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
+from ersim.cli.client import main
 from ersim.client import ErsimClient, ErsimError
-from ersim.client_cli import main
 
 io = pytest.importorskip("ersim.io")
 pytest.importorskip("toy_runner")
@@ -84,7 +84,7 @@ def test_cli_submit_wait_fetch_rheology_sweep(api_server, tmp_path, capsys):
 
 def test_client_does_not_import_the_service():
     code = (
-        "import sys, ersim.client, ersim.client_cli; "
+        "import sys, ersim.client, ersim.cli.client; "
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('server', 'worker', 'fastapi', 'sqlalchemy')); "
         "assert not bad, bad"
     )

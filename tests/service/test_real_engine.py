@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from service_support import ServerProcess, wait_for
 
+from ersim.analysis import rheology_summary
 from ersim.config import SimulationConfig
 from server.store.queue import resolve_result_path
 from worker.loop import Worker
@@ -56,7 +57,7 @@ def test_server_runs_the_real_engine(tmp_path, reference):
             rheology = http.get(f"/jobs/{job_id}/rheology").json()
     finally:
         server.stop()
-    expected = io.rheology_summary(reference)["values"]
+    expected = rheology_summary(reference)["values"]
     for name, item in expected.items():
         assert rheology["values"][name]["mean"] == pytest.approx(item["mean"], rel=1e-10, abs=1e-14)
     assert_matches(server.data_dir / f"results/job-{job_id:08d}.h5", reference)

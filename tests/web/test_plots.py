@@ -12,10 +12,11 @@ from concurrent.futures import ThreadPoolExecutor
 import pytest
 from web_support import ROOT, ServerProcess, wait_for
 
-from server.routes.plots import DPI, paper_points, render
+from ersim.paper import paper_points
+from server.routes.plots import DPI, render
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-#: Natural sizes of the figures of ersim.plots (inches) at DPI pixels per inch.
+#: Natural sizes of the figures of ersim.analysis.plots (inches) at DPI pixels per inch.
 SIZES = {"viscosity": (900, 600), "energy": (700, 350), "snapshot": (550, 550)}
 SMALL = {"n_particles": 4, "mason": 0.1, "duration": 1.0, "output_interval": 0.1, "seed": 1}
 
@@ -97,7 +98,7 @@ def test_finished_job_plots_have_the_figure_size(service, kind):
 
 @pytest.mark.parametrize("width", [200, 333, 1001, 3000])
 def test_render_width_is_exact_in_pixels(width):
-    from ersim.plots import plt
+    from ersim.analysis.plots import plt
 
     def figure():
         fig, ax = plt.subplots(figsize=(7, 3))

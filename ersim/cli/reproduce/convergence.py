@@ -26,9 +26,12 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from ersim.analysis import rheology_summary
+from ersim.cli.reproduce.runs import check_reusable
+from ersim.cli.reproduce.tables import format_mean_ci
 from ersim.config import SimulationConfig
 from ersim.dynamics.integrator import IntegratorSettings
-from ersim.reproduce import check_reusable, format_mean_ci
+from ersim.io import read_progress
 
 STUDY_NAMES = ("eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER", "chi_T", "chi_H", "chi_ER")
 
@@ -133,8 +136,6 @@ def study_rows(
 ) -> list[dict]:
     """One row per variant: the averages (mean, ci95) over t >= transient (None: min(1, 0.1 T)) of
     STUDY_NAMES, tau, steps and wall time."""
-    from ersim.io import read_progress, rheology_summary
-
     rows = []
     for v in variants:
         path = outdir / v.filename

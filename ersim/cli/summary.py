@@ -3,7 +3,7 @@
 Prints mean +- 95% half-width (block averaging, ersim.rheology.averages) of eta_T, eta_H, eta_SP, eta_xF,
 eta_ER, chi_T, chi_H, chi_ER (= chi_SP + chi_xF), chi_SP, chi_xF and the energy over the window after the
 start-up transient. ``--structure`` adds the frame averages of the near-contact microstructure
-(coordination, fabric, compressional fraction, gaps: ersim.rheology.microstructure). Problems with the file
+(coordination, fabric, compressional fraction, gaps: ersim.analysis.structure_averages). Problems with the file
 or the arguments are reported in one line on stderr with exit code 2.
 """
 
@@ -14,9 +14,9 @@ import json
 import math
 import sys
 
+from ersim.analysis import SUMMARY_NAMES, structure_averages, time_averages
 from ersim.io import NotAnErsimFileError, read_config
-from ersim.io.readers import SUMMARY_NAMES, time_averages
-from ersim.rheology.microstructure import CONTACT_GAP, STRUCTURE_NAMES, structure_averages
+from ersim.rheology.microstructure import CONTACT_GAP, STRUCTURE_NAMES
 
 
 class _Parser(argparse.ArgumentParser):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ersim import plots
+from ersim.analysis import plots
 from ersim.config import SimulationConfig
 
 #: Snapshot times of paper Fig. 4 (field only, Ma = 1e-3 units).
@@ -22,7 +22,7 @@ def _points(cases, averages: dict[str, dict]) -> tuple[list[dict], list[dict]]:
 
 def plot_flow_curves(cases, averages: dict[str, dict], outdir: Path) -> list[Path]:
     """Fig. 5/6 (viscosities, shear stress with Bingham fit) and Fig. 15 (-chi) per near-field setting, from
-    each case's averages ``averages[case.name]`` (ersim.reproduce.ensemble_averages)."""
+    each case's averages ``averages[case.name]`` (ersim.analysis.ensemble_averages)."""
     written = []
     for near_field in (False, True):
         group = [c for c in cases if c.near_field == near_field and c.n == 25 and math.isfinite(c.mason)]

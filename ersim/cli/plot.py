@@ -21,7 +21,7 @@ def main(argv: list[str]) -> int:
         print(f"ersim plot: no such file: {args.results}", file=sys.stderr)
         return 2
 
-    from ersim import plots
+    from ersim.analysis import plots
     from ersim.io import NotAnErsimFileError
 
     try:
