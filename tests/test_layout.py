@@ -35,7 +35,7 @@ def test_worker_contract_forbids_every_server_module_but_the_shared_store():
 def test_cli_lists_the_service_commands_without_importing_the_service():
     code = (
         "import sys, ersim.cli; "
-        "commands = ersim.cli._registered(); "
+        "commands = ersim.cli.registered_commands(); "
         "assert {'serve', 'worker', 'db'} <= set(commands), commands; "
         "ersim.cli.main(['version']); "
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('server', 'worker')); "

@@ -30,7 +30,7 @@ CORE_COMMANDS: dict[str, tuple[str, str]] = {
 Command = Callable[[list[str]], int | None]
 
 
-def _registered() -> dict:
+def registered_commands() -> dict:
     """The entry points of COMMAND_GROUP by name (a core command's name is not overridden)."""
     return {ep.name: ep for ep in entry_points(group=COMMAND_GROUP) if ep.name not in CORE_COMMANDS}
 
@@ -43,7 +43,7 @@ def help_line(command: Callable) -> str:
 
 def _usage() -> str:
     lines = {name: help_text for name, (_, help_text) in CORE_COMMANDS.items()}
-    lines |= {name: help_line(ep.load()) for name, ep in _registered().items()}
+    lines |= {name: help_line(ep.load()) for name, ep in registered_commands().items()}
     width = max(len(name) for name in lines)
     out = ["usage: ersim COMMAND [ARGS...]", "", "commands:"]
     out += [f"  {name.ljust(width)}  {text}" for name, text in sorted(lines.items())]
@@ -53,7 +53,7 @@ def _usage() -> str:
 def _command(name: str) -> Command | None:
     if name in CORE_COMMANDS:
         return importlib.import_module(f"{__name__}.{CORE_COMMANDS[name][0]}").main
-    registered = _registered().get(name)
+    registered = registered_commands().get(name)
     return None if registered is None else registered.load()
 
 
