@@ -12,7 +12,6 @@ import json
 import math
 from typing import Annotated, Literal
 
-import numpy as np
 from pydantic import (
     BaseModel,
     BeforeValidator,
@@ -33,10 +32,6 @@ NEAR_FIELD_EPS_RANGE = (1.0 / 40.0, 40.0)
 
 #: Largest system the service accepts (dense O(N^3) solves).
 MAX_PARTICLES = 2000
-
-#: Densest monolayer a random start places reliably: random sequential addition with a 0.05 a gap
-#: (ersim.geometry.random_monolayer) jams near phi_A = 0.55 and at 0.5 already fails for some seeds.
-RANDOM_START_MAX_AREA_FRACTION = 0.45
 
 
 def _finite(value):
@@ -131,39 +126,6 @@ class SimulationConfig(BaseModel):
                 f"initial_positions has {len(self.initial_positions)} rows but n_particles is {self.n_particles}"
             )
         return self
-
-    def start_problems(self) -> dict[str, str]:
-        """Why this run would fail at its start, by field (empty when it can start): a random start above
-        RANDOM_START_MAX_AREA_FRACTION, or ``initial_positions`` off the plane z = 0, outside the primary
-        cell [0, L_x) x [0, L_y) or overlapping (periodic images included).
-
-        Kept out of validation so that stored configs of earlier runs stay readable.
-        """
-        from ersim.geometry import check_no_overlap, monolayer_cell, sheared_lattice
-
-        if self.initial_positions is None:
-            if self.area_fraction > RANDOM_START_MAX_AREA_FRACTION:
-                return {
-                    "area_fraction": f"a random start reaches area_fraction <= {RANDOM_START_MAX_AREA_FRACTION} "
-                    f"(random sequential addition jams near 0.55); got {self.area_fraction}: "
-                    "give initial_positions for denser monolayers"
-                }
-            return {}
-        lx, ly = monolayer_cell(self.n_particles, self.area_fraction, self.cell_aspect)
-        positions = np.asarray(self.initial_positions, dtype=np.float64)
-        x, y, z = positions.T
-        outside = np.flatnonzero((x < 0.0) | (x >= lx) | (y < 0.0) | (y >= ly) | (z != 0.0))
-        if outside.size:
-            return {
-                "initial_positions": f"rows {outside[:10].tolist()} lie outside the cell: centres need "
-                f"0 <= x < {lx:.6g}, 0 <= y < {ly:.6g} (L_x, L_y of n_particles, area_fraction, cell_aspect) "
-                "and z = 0 (the monolayer plane)"
-            }
-        try:
-            check_no_overlap(positions, sheared_lattice(lx, ly, self.sheet_spacing))
-        except ValueError as exc:
-            return {"initial_positions": f"{exc} (centre distances must be >= 2 a)"}
-        return {}
 
     @property
     def mason_number(self) -> float:

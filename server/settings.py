@@ -64,6 +64,9 @@ class Settings(BaseSettings):
         description="wall-clock limit of a job, from its first start; a worker checks it at every checkpoint "
         "and ends a job past it as failed",
     )
+    results_read_seconds: float = Field(
+        30.0, gt=0.0, description="time limit of one results request (a read that hangs in HDF5 answers 503)"
+    )
     max_body_bytes: int = Field(1 << 20, ge=1, description="largest request body; larger ones get 413 unread")
     allowed_hosts: str | None = Field(
         None,

@@ -1,6 +1,6 @@
 """Geometry: periodic (sheared) lattices, pair search, validation, initial configurations."""
 
-from .configurations import random_monolayer
+from .configurations import RANDOM_START_MAX_AREA_FRACTION, random_monolayer, start_problems
 from .lattice import (
     PairList,
     cell_volume,
@@ -19,6 +19,7 @@ from .lattice import (
 )
 
 __all__ = [
+    "RANDOM_START_MAX_AREA_FRACTION",
     "PairList",
     "cell_volume",
     "check_no_overlap",
@@ -31,6 +32,7 @@ __all__ = [
     "random_monolayer",
     "reciprocal_lattice",
     "sheared_lattice",
+    "start_problems",
     "validate_lattice",
     "validate_positions",
     "wrap_positions",

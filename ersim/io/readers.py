@@ -10,7 +10,9 @@ from __future__ import annotations
 import json
 import math
 import numbers
+from collections.abc import Iterator
 from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 
 import h5py
@@ -25,26 +27,9 @@ from ersim.io.h5md import (
     series_groups,
     series_length,
 )
-from ersim.rheology.averages import block_average, default_transient
 
 _POSITION = "particles/all/position"
 _EDGES = "particles/all/box/edges"
-
-#: Observables summarised by :func:`rheology_summary` (and ``ersim summary``), in table order.
-SUMMARY_NAMES: tuple[str, ...] = (
-    "eta_T",
-    "eta_H",
-    "eta_SP",
-    "eta_xF",
-    "eta_ER",
-    "chi_T",
-    "chi_H",
-    "chi_ER",
-    "chi_SP",
-    "chi_xF",
-    "energy",
-)
-
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 _MASK32 = 0xFFFFFFFF
@@ -159,23 +144,46 @@ def check_complete(path) -> dict:
     return state
 
 
+_WRITER_GONE: ContextVar[bool] = ContextVar("ersim_writer_gone", default=False)
+
+
+@contextmanager
+def writer_gone() -> Iterator[None]:
+    """Within this context results files are known to have no writer (their run has ended): the readers open
+    them without SWMR, so HDF5 checks a file's end and its metadata checksums and fails at once on a damaged
+    file, where a SWMR reader retries its reads (on a truncated file, for ever)."""
+    token = _WRITER_GONE.set(True)
+    try:
+        yield
+    finally:
+        _WRITER_GONE.reset(token)
+
+
 @contextmanager
 def open_results(path):
     """Open an ersim results file read-only (SWMR), checking its format.
 
     Raises FileNotFoundError for a missing file, NotAnErsimFileError for anything that is not an ersim
     results file, and OSError when an HDF5 file cannot be opened now (e.g. a file left "open for write"
-    by a non-SWMR writer).
+    by a non-SWMR writer). Inside :func:`writer_gone` the file is opened without SWMR.
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no such results file: {path}")
     if not _has_hdf5_signature(path):
         raise NotAnErsimFileError(f"{path} is not an HDF5 file")
-    try:
-        f = h5py.File(path, "r", swmr=True)
-    except OSError:
-        f = h5py.File(path, "r")  # files written without SWMR (e.g. by other programs)
+    if _WRITER_GONE.get():
+        try:
+            f = h5py.File(path, "r")
+        except OSError as exc:
+            if "already open" not in str(exc) and "SWMR" not in str(exc):
+                raise
+            f = h5py.File(path, "r", swmr=True)  # left "open for SWMR write" by a writer that died
+    else:
+        try:
+            f = h5py.File(path, "r", swmr=True)
+        except OSError:
+            f = h5py.File(path, "r")  # files written without SWMR (e.g. by other programs)
     try:
         check_format(f, path)
         yield f
@@ -310,55 +318,15 @@ def read_progress(path) -> dict:
     }
 
 
-def time_averages(path, transient=None) -> tuple[dict, dict]:
-    """Block averages (ersim.rheology.averages.block_average) of the SUMMARY_NAMES after the transient.
-
-    Args:
-        transient: samples with time < transient are discarded (None: ``default_transient`` of the
-            configured duration T, i.e. min(1, 0.1 T)).
-    Returns:
-        (window, averages): window = {"start", "stop", "n_samples"} with ``stop`` the last sample time used
-        and ``n_samples`` the largest sample count among the names; averages = {name: BlockAverage} for
-        the names with at least two samples in the window, all finite (others are left out).
-    """
-    if transient is not None and (
-        isinstance(transient, bool) or not isinstance(transient, numbers.Real) or not math.isfinite(transient)
-    ):
-        raise ValueError(f"transient must be a finite real number or None, got {transient!r}")
-    if transient is None:
-        transient = default_transient(read_config(path)["duration"])
-    series = read_observables(path)
-    start, stop, n_samples, averages = float(transient), float(transient), 0, {}
-    for name in (name for name in SUMMARY_NAMES if name in series):
-        keep = series[name]["time"] >= start
-        samples = series[name]["value"][keep]
-        if samples.size < 2 or not np.isfinite(samples).all():
-            continue
-        averages[name] = block_average(samples)
-        n_samples = max(n_samples, int(samples.size))
-        stop = max(stop, float(series[name]["time"][keep][-1]))
-    return {"start": start, "stop": stop, "n_samples": n_samples}, averages
-
-
-def rheology_summary(path, transient=None) -> dict:
-    """Time-averaged rheology of a run: mean and 95% half-width (block averaging) per observable.
-
-    Returns {"window": {"start": float, "stop": float, "n_samples": int},
-    "values": {name: {"mean": float, "ci95": float}}}; see :func:`time_averages` for the window and
-    which names appear.
-    """
-    window, averages = time_averages(path, transient)
-    return {"window": window, "values": {name: {"mean": a.mean, "ci95": a.ci95} for name, a in averages.items()}}
-
-
 __all__ = [
-    "SUMMARY_NAMES",
+    "DamagedFileError",
     "NotAnErsimFileError",
+    "check_complete",
+    "file_state",
     "open_results",
     "read_config",
     "read_observables",
     "read_progress",
     "read_trajectory",
-    "rheology_summary",
-    "time_averages",
+    "writer_gone",
 ]

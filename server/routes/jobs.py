@@ -14,7 +14,10 @@ from fastapi.responses import FileResponse
 from pydantic import BeforeValidator, ValidationError
 from starlette.background import BackgroundTask
 
+from ersim.analysis import rheology_summary, structure_averages
 from ersim.config import SimulationConfig
+from ersim.geometry import start_problems
+from ersim.io import read_observables, read_progress, read_trajectory
 from ersim.io.h5md import closed_copy
 from ersim.io.readers import file_state
 from server import results
@@ -79,7 +82,7 @@ def load_job(store: JobStore, job_id: int) -> Job:
 
 def config_problems(config: SimulationConfig, settings: Settings, prefix: tuple[str, ...]) -> list[dict]:
     """Errors of a valid config this server would accept only to fail later: the frame cap
-    (``ERSIM_MAX_FRAMES``) and a start that cannot be made (SimulationConfig.start_problems)."""
+    (``ERSIM_MAX_FRAMES``) and a start that cannot be made (ersim.geometry.start_problems)."""
     problems = {}
     if config.n_frames > settings.max_frames:
         problems["output_interval"] = (
@@ -87,7 +90,7 @@ def config_problems(config: SimulationConfig, settings: Settings, prefix: tuple[
             "(ERSIM_MAX_FRAMES); use a larger output_interval"
         )
     else:
-        problems.update(config.start_problems())
+        problems.update(start_problems(config))
     return [
         {"field": ".".join([*prefix, name]), "loc": [*prefix, name], "msg": message, "type": "value_error"}
         for name, message in problems.items()
@@ -225,9 +228,10 @@ def cancel_job(job_id: JobId, store: StoreDep):
 @router.get(
     "/{job_id}/rheology",
     response_model=RheologyOut,
-    responses=problem_responses(404, 409, 503),
+    responses=problem_responses(404, 409, 410, 503),
     summary="Time-averaged viscosities, normal stress differences and energy with 95% CI",
 )
+@results.time_bounded
 def get_rheology(
     job_id: JobId,
     store: StoreDep,
@@ -235,7 +239,8 @@ def get_rheology(
     transient: Annotated[float | None, Query(ge=0.0, le=1e12, description="simulated time skipped")] = None,
 ):
     job = load_job(store, job_id)
-    summary = results.read(job, settings.data_dir, "rheology_summary", transient=transient)
+    with results.reading(job, settings.data_dir) as path:
+        summary = rheology_summary(path, transient=transient)
     window = summary["window"]
     values = {
         name: Estimate(mean=finite_or_none(item["mean"]), ci95=finite_or_none(item["ci95"]))
@@ -258,9 +263,10 @@ def get_rheology(
 @router.get(
     "/{job_id}/structure",
     response_model=StructureOut,
-    responses=problem_responses(404, 409, 422, 503),
+    responses=problem_responses(404, 409, 410, 422, 503),
     summary="Near-contact microstructure averaged over the frames: coordination, fabric, clusters, percolation",
 )
+@results.time_bounded
 def get_structure(
     job_id: JobId,
     store: StoreDep,
@@ -270,15 +276,8 @@ def get_structure(
     stride: StrideQuery = 1,
 ):
     job = load_job(store, job_id)
-    structure = results.read(
-        job,
-        settings.data_dir,
-        "structure_averages",
-        module="ersim.rheology.microstructure",
-        transient=transient,
-        stride=stride,
-        contact_gap=contact_gap,
-    )
+    with results.reading(job, settings.data_dir) as path:
+        structure = structure_averages(path, transient=transient, stride=stride, contact_gap=contact_gap)
     return StructureOut(
         job_id=job.id,
         status=JobStatus(job.status),
@@ -306,9 +305,10 @@ def _check_window(start: float | None, stop: float | None) -> None:
 @router.get(
     "/{job_id}/observables",
     response_model=ObservablesOut,
-    responses=problem_responses(404, 409, 422, 503),
+    responses=problem_responses(404, 409, 410, 422, 503),
     summary="Time series of observables in [start, stop)",
 )
+@results.time_bounded
 def get_observables(
     job_id: JobId,
     store: StoreDep,
@@ -334,15 +334,8 @@ def get_observables(
     _check_window(start, stop)
     job = load_job(store, job_id)
     # without names: every series the file holds (a file of an older layout lacks chi_SP and chi_xF)
-    data = results.read(
-        job,
-        settings.data_dir,
-        "read_observables",
-        names=wanted if names else None,
-        start=start,
-        stop=stop,
-        stride=stride,
-    )
+    with results.reading(job, settings.data_dir) as path:
+        data = read_observables(path, names=wanted if names else None, start=start, stop=stop, stride=stride)
     total = sum(len(series["value"]) for series in data.values())
     if total > settings.max_series_points:
         raise unprocessable(
@@ -370,9 +363,10 @@ def get_observables(
 @router.get(
     "/{job_id}/trajectory",
     response_model=TrajectoryOut,
-    responses=problem_responses(404, 409, 422, 503),
+    responses=problem_responses(404, 409, 410, 422, 503),
     summary="Frames (time, box, positions) in [start, stop); beyond max_frames, evenly subsampled",
 )
+@results.time_bounded
 def get_trajectory(
     job_id: JobId,
     store: StoreDep,
@@ -387,10 +381,11 @@ def get_trajectory(
     n_particles = int(job.config["n_particles"])
     limit = min(max_frames, settings.max_trajectory_frames, max(1, settings.max_trajectory_values // (3 * n_particles)))
     read = dict(start=start, stop=stop, stride=stride)
-    data = results.read(job, settings.data_dir, "read_trajectory", max_frames=limit + 1, **read)
-    subsampled = len(data["time"]) > limit
-    if subsampled:
-        data = results.read(job, settings.data_dir, "read_trajectory", max_frames=limit, **read)
+    with results.reading(job, settings.data_dir) as path:
+        data = read_trajectory(path, max_frames=limit + 1, **read)
+        subsampled = len(data["time"]) > limit
+        if subsampled:
+            data = read_trajectory(path, max_frames=limit, **read)
     frames = [
         Frame(step=int(step), time=float(time), box=box.tolist(), positions=positions.tolist())
         for step, time, box, positions in zip(data["step"], data["time"], data["box"], data["positions"])
@@ -403,10 +398,11 @@ def get_trajectory(
     response_class=FileResponse,
     responses={
         200: {"content": {"application/x-hdf5": {}}, "description": "the H5MD results file"},
-        **problem_responses(404, 409),
+        **problem_responses(404, 409, 410, 503),
     },
     summary="Download the job's HDF5 (H5MD) file once the job has stopped running",
 )
+@results.time_bounded
 def download_result(job_id: JobId, store: StoreDep, settings: SettingsDep):
     job = load_job(store, job_id)
     if job.status == JobStatus.running.value:
@@ -415,19 +411,19 @@ def download_result(job_id: JobId, store: StoreDep, settings: SettingsDep):
             f"job {job.id} is running; download its file when it has stopped, "
             "or read /observables and /trajectory meanwhile",
         )
-    path = results.existing_file(job, settings.data_dir)
-    if file_state(path)["open_for_write"]:  # its writer died: send a closed copy as of the last checkpoint
-        folder = FilePath(tempfile.mkdtemp(prefix="ersim-download-"))
+    with results.reading(job, settings.data_dir) as path:
+        read_progress(path)  # every series and the checkpoint: a damaged file is refused, not sent
+        if not file_state(path)["open_for_write"]:
+            return FileResponse(path, media_type="application/x-hdf5", filename=f"job-{job.id}.h5")
+        folder = FilePath(tempfile.mkdtemp(prefix="ersim-download-"))  # its writer died: a closed copy
         try:
             closed_copy(path, folder / path.name)
         except BaseException:
             shutil.rmtree(folder, ignore_errors=True)
             raise
-        path = folder / path.name
-        return FileResponse(
-            path,
-            media_type="application/x-hdf5",
-            filename=f"job-{job.id}.h5",
-            background=BackgroundTask(shutil.rmtree, folder, ignore_errors=True),
-        )
-    return FileResponse(path, media_type="application/x-hdf5", filename=f"job-{job.id}.h5")
+    return FileResponse(
+        folder / path.name,
+        media_type="application/x-hdf5",
+        filename=f"job-{job.id}.h5",
+        background=BackgroundTask(shutil.rmtree, folder, ignore_errors=True),
+    )

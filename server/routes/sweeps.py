@@ -8,6 +8,7 @@ from fastapi import APIRouter, Path, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BeforeValidator, ValidationError
 
+from ersim.analysis import rheology_summary
 from ersim.config import SimulationConfig
 from server import results
 from server.errors import ApiError, unprocessable, validation_errors
@@ -53,7 +54,8 @@ def _flow_curve(sweep, data_dir) -> list[FlowPoint]:
     for job in sweep.jobs:
         estimate = None
         try:
-            summary = results.read(job, data_dir, "rheology_summary")
+            with results.reading(job, data_dir) as path:
+                summary = rheology_summary(path)
         except ApiError:
             summary = None  # no file yet
         eta = None if summary is None else summary["values"].get("eta_T")
@@ -120,9 +122,10 @@ async def create_sweep(request: Request, response: Response, store: StoreDep, se
 @router.get(
     "/{sweep_id}",
     response_model=SweepOut,
-    responses=problem_responses(404),
+    responses=problem_responses(404, 503),
     summary="The sweep's jobs and its flow curve (eta_T +- CI against Ma) so far",
 )
+@results.time_bounded
 def get_sweep(
     sweep_id: Annotated[int, BeforeValidator(decimal_digits), Path(ge=1, le=MAX_ID)],
     store: StoreDep,

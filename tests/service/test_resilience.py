@@ -341,3 +341,51 @@ def test_the_file_of_a_job_whose_writer_died_downloads_as_a_closed_file(tmp_path
         n = f["observables/eta_T/step"].shape[0]
     progress = io.read_progress(path)
     assert n >= 0.2 * 120 and progress["step"] == progress["checkpoint_step"]  # cut at the last checkpoint
+
+
+RESULT_READS = ("rheology", "observables", "trajectory", "structure", "plots/viscosity.png", "result.h5")
+
+
+def test_damaged_or_deleted_results_files_are_clear_errors_and_hang_nothing(tmp_path):
+    """A completed job's file truncated to half, one with random bytes over its superblock, one with random
+    bytes over the object header of its eta_T series, one deleted: every results read of each (for the third:
+    every read that meets eta_T) answers 410 at once, naming the job and no server path; a sound job still
+    answers; SIGTERM still stops the server."""
+    import h5py
+    import numpy as np
+
+    server = ServerProcess(tmp_path / "data", workers=1, ERSIM_RESULTS_READ_SECONDS="20").start()
+    rng = np.random.default_rng(15)
+    try:
+        with server.client() as http:
+            ids = [http.post("/jobs", json={**SMALL, "seed": seed}).json()["id"] for seed in range(5)]
+            for job_id in ids:
+                wait_for(lambda: http.get(f"/jobs/{job_id}").json()["status"] == "completed", 60, what="completed")
+            files = [result_file(server.data_dir / "results", job_id) for job_id in ids]
+            os.truncate(files[0], files[0].stat().st_size // 2)
+            with open(files[1], "r+b") as handle:
+                handle.seek(8)  # past the signature: the superblock and what follows
+                handle.write(rng.bytes(4096))
+            with h5py.File(files[2], "r") as f:
+                header = h5py.h5o.get_info(f["observables/eta_T/value"].id).addr
+            with open(files[2], "r+b") as handle:
+                handle.seek(header)
+                handle.write(rng.bytes(64))
+            files[3].unlink()
+            every = RESULT_READS
+            eta_t = ("rheology", "observables", "plots/viscosity.png", "result.h5")  # the reads that meet eta_T
+            cases = [(ids[0], "is damaged (", every), (ids[1], "is damaged (", every), (ids[2], "is damaged (", eta_t)]
+            for job_id, what, resources in [*cases, (ids[3], "are gone", every)]:
+                for resource in resources:
+                    started = time.monotonic()
+                    detail = problem_detail(http.get(f"/jobs/{job_id}/{resource}"), 410)
+                    assert time.monotonic() - started < 10.0, (job_id, resource)
+                    assert f"job {job_id}" in detail and what in detail and "retry" not in detail, detail
+                    assert str(tmp_path) not in detail and "/tmp" not in detail, detail
+            sound = http.get(f"/jobs/{ids[4]}/rheology")
+            assert sound.status_code == 200 and sound.json()["window"]["n_samples"] > 0
+            assert http.get("/healthz").status_code == 200
+    finally:
+        started = time.monotonic()
+        assert server.stop(signal.SIGTERM) == 0
+        assert time.monotonic() - started < 20.0

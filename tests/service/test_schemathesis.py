@@ -3,6 +3,8 @@ answers that match the documented schemas, status codes and media types."""
 
 from __future__ import annotations
 
+import os
+
 import pytest
 from service_support import ServerProcess
 
@@ -26,18 +28,23 @@ CASES: list[str] = []
 
 @pytest.fixture(scope="module")
 def fuzzed_server(tmp_path_factory):
-    """A server without workers whose first jobs are completed runs, so results endpoints have data."""
+    """A server without workers whose first jobs are completed runs, so results endpoints have data; the file
+    of job 4 is truncated to half and that of job 5 deleted, so they answer 410."""
     data_dir = tmp_path_factory.mktemp("fuzz") / "data"
     (data_dir / "results").mkdir(parents=True)
     url = f"sqlite:///{data_dir / 'ersim.db'}"
     upgrade(url)
     store = JobStore(make_engine(url))
-    for seed in range(3):
+    files = []
+    for seed in range(5):
         config = SimulationConfig(n_particles=4, duration=1.0, output_interval=0.1, seed=seed)
         job, _ = store.submit(config)
         claimed = store.claim("seeder", 60)
-        toy_runner.run_toy(config, resolve_result_path(data_dir / "results", job.result_path))
+        files.append(resolve_result_path(data_dir / "results", job.result_path))
+        toy_runner.run_toy(config, files[-1])
         store.complete(claimed.id, claimed.lease_token)
+    os.truncate(files[3], files[3].stat().st_size // 2)
+    files[4].unlink()
     server = ServerProcess(data_dir, workers=0).start()
     yield server
     server.stop()

@@ -11,6 +11,7 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from ersim.config import SimulationConfig
+from ersim.geometry import start_problems
 
 
 def load_config(path: str) -> SimulationConfig:
@@ -26,7 +27,7 @@ def load_config(path: str) -> SimulationConfig:
             lines = [f"  {'.'.join(str(p) for p in err['loc']) or '(config)'}: {err['msg']}" for err in exc.errors()]
             raise SystemExit(f"ersim: invalid config {path}:\n" + "\n".join(lines)) from None
         raise SystemExit(f"ersim: {path} is not valid JSON: {exc}") from None
-    problems = config.start_problems()
+    problems = start_problems(config)
     if problems:
         lines = [f"  {name}: {message}" for name, message in problems.items()]
         raise SystemExit(f"ersim: config {path} cannot start:\n" + "\n".join(lines))
