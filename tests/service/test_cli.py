@@ -54,8 +54,8 @@ def test_settings_come_from_ersim_environment_variables(monkeypatch, tmp_path):
 def test_db_upgrade_current_downgrade(tmp_path):
     data = str(tmp_path / "data")
     upgraded = ersim("db", "upgrade", "--data-dir", data)
-    assert upgraded.returncode == 0 and upgraded.stdout.strip() == "0003", upgraded.stderr
-    assert ersim("db", "current", "--data-dir", data).stdout.strip() == "0003"
+    assert upgraded.returncode == 0 and upgraded.stdout.strip() == "0004", upgraded.stderr
+    assert ersim("db", "current", "--data-dir", data).stdout.strip() == "0004"
     assert ersim("db", "downgrade", "base", "--data-dir", data).stdout.strip() == "base"
     assert (tmp_path / "data" / "ersim.db").is_file()
 
@@ -103,8 +103,8 @@ def test_standalone_worker_with_a_database_url_drains_the_queue_in_burst_mode(tm
 def test_db_commands_on_postgresql_by_flag_and_by_environment(pg_empty_url):
     upgraded = ersim("db", "upgrade", "0001", "--database-url", pg_empty_url)
     assert upgraded.returncode == 0 and upgraded.stdout.strip() == "0001", upgraded.stderr
-    assert ersim("db", "upgrade", ERSIM_DATABASE_URL=pg_empty_url).stdout.strip() == "0003"  # from the previous
-    assert ersim("db", "current", ERSIM_DATABASE_URL=pg_empty_url).stdout.strip() == "0003"
+    assert ersim("db", "upgrade", ERSIM_DATABASE_URL=pg_empty_url).stdout.strip() == "0004"  # from the previous
+    assert ersim("db", "current", ERSIM_DATABASE_URL=pg_empty_url).stdout.strip() == "0004"
     assert ersim("db", "downgrade", "base", "--database-url", pg_empty_url).stdout.strip() == "base"
 
 
