@@ -211,13 +211,17 @@ def test_a_full_disk_is_an_error_and_workers_stop_until_space_is_freed(small_dis
     try:
         with server.client() as http:
             assert http.post("/jobs", json=SMALL).status_code == 202
+            with sqlite3.connect(server.data_dir / "ersim.db") as conn:  # an empty WAL: every write must grow it
+                wait_for(
+                    lambda: conn.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()[0] == 0, 20, what="checkpoint"
+                )
             filler = fill_disk(small_disk)
             answers = [http.post("/jobs", json={**SMALL, "seed": seed}) for seed in range(1, 4)]
             assert {a.status_code for a in answers} <= {202, 507} and 507 in {a.status_code for a in answers}
             refused = [a for a in answers if a.status_code == 507]
             assert all("job store is out of disk space" in problem_detail(a, 507) for a in refused)
             assert "out of disk space" in problem_detail(http.get("/healthz"), 507)
-            wait_for(lambda: "stopping, not retrying: the job database is full" in server.log(), 20, what="worker stop")
+            wait_for(lambda: "stopping, not retrying: the job database is full" in server.log(), 60, what="worker stop")
             filler.unlink()
             job_id = http.post("/jobs", json={**SMALL, "seed": 9}).json()["id"]
             server.wait_healthy(90)  # the supervisor restarted the worker
