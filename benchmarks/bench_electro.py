@@ -5,7 +5,7 @@ best and median time of evaluate() (eps_p/eps = 4, field along y, random non-ove
 square cell with strain 0.3) with the near field off and on, the Ewald splitting parameter, the number of
 wave vectors and the near-field pair count. "fixed cell" repeats one lattice (its Ewald setup is cached);
 "shearing cell" changes the strain by 1e-6 per call, as a sheared run does. The first call (numba
-compilation or cache load, two-sphere table load) is timed apart. Target (issue 3, item 4): N = 25 under 3 ms.
+compilation or cache load, two-sphere table load) is timed apart. Performance target: N = 25 under 3 ms.
 """
 
 from __future__ import annotations

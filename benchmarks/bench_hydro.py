@@ -8,7 +8,7 @@ and the Cholesky solve), with the Ewald parameter, the close-pair count and the 
 first call (numba compilation, or loading its cache, plus the two-sphere table) is timed apart; ``--cold``
 compiles into a fresh numba cache so that the first call is the real compilation time.
 BLAS threads default to 1 (set before numpy loads): on a busy 2-core machine threaded BLAS on these small
-matrices is several times slower. Target (issue 2, item 5): N = 25 under 5 ms per solve.
+matrices is several times slower. Performance target: N = 25 under 5 ms per solve.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Typed, validated simulation configuration (also the JSON body of the service's jobs).
 
-Units (physics.md, "Units"): lengths in sphere radii a, time in 1/gamma_dot (with shear) or in
+Units (docs/model.md, "Units"): lengths in sphere radii a, time in 1/gamma_dot (with shear) or in
 eta / (2 eps (beta E)^2) (field-only runs, ``shear = false``), Mason number
 Ma = eta gamma_dot / (2 eps (beta E)^2).
 """
@@ -51,7 +51,7 @@ class SimulationConfig(BaseModel):
         le=5e-2,
         description="contact floor [a]: the smallest surface gap kept by the hard-sphere projection, a surface-"
         "roughness scale (lubrication alone lets an attracted pair close to round-off); at Ma <= 1e-4 "
-        "the rheology depends on it (README, Validation)",
+        "the rheology depends on it (docs/model.md, Contact floor)",
     )
     initial_positions: list[tuple[float, float, float]] | None = Field(
         None, description="explicit starting centres (N x 3) [a]; overrides `initial`"

@@ -1,6 +1,6 @@
 """``ersim reproduce convergence``: how much one paper case moves under each numerical choice.
 
-Where our numbers differ from the paper's Table II, the issue asks whether the difference is numerical.
+Where our numbers differ from the paper's Table II, this study asks whether the difference is numerical.
 This study runs one case (N, Ma, near field) as a baseline and then varies one factor at a time, the
 others held at the baseline:
 

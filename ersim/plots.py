@@ -120,7 +120,7 @@ def snapshot(path, time: float | None = None) -> Figure:
 
 
 def bingham_fit(mason: np.ndarray, tau: np.ndarray) -> tuple[float, float]:
-    """Least-squares Bingham law tau = tau_B + eta_B Ma (physics.md); returns (tau_B, eta_B)."""
+    """Least-squares Bingham law tau = tau_B + eta_B Ma (paper Figs. 5-6); returns (tau_B, eta_B)."""
     design = np.column_stack([np.ones_like(mason), mason])
     (tau_b, eta_b), *_ = np.linalg.lstsq(design, tau, rcond=None)
     return float(tau_b), float(eta_b)

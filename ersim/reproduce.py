@@ -1,7 +1,7 @@
 """``ersim reproduce table2|table4|fig4|convergence``: rerun the paper's cases and print ours beside the paper's.
 
-Cases are those of Tables II-IV of Bonnecaze & Brady (1992) (``../shared/reference/*.csv`` in the
-repository's workspace; a copy of the numbers ships in ``ersim/data``): N = 25, phi_A = 0.4,
+Cases are those of Tables II-IV of Bonnecaze & Brady (1992) (transcribed in ``ersim/data/*.csv``,
+which ships with the package): N = 25, phi_A = 0.4,
 eps_p/eps = 4, square cell, Ma = inf ... 1e-4, with and without near-field electrostatics; N = 49 and
 the 2:1 box of 50 with ``--large``. Each case runs in its own process into ``OUTDIR/<case>.h5``
 (an existing complete file is reused, a partial one resumed); ``--seeds`` runs every case once per seed

@@ -7,7 +7,7 @@ from pathlib import Path
 from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-#: Import path of the simulation runner a worker calls (the issue 4 contract).
+#: Import path of the simulation runner a worker calls (the runner contract of worker.loop).
 DEFAULT_RUNNER = "ersim.simulation:run_simulation"
 
 #: The results directory inside the data directory (what the server serves from).

@@ -1,6 +1,6 @@
 """The worker loop: claim, run with a lease-renewing heartbeat, record the outcome.
 
-The runner follows the issue 4 contract (``ersim.simulation.run_simulation``)::
+The runner has the signature of ``ersim.simulation.run_simulation``::
 
     runner(config, path, *, resume=True, on_checkpoint=callback) -> Progress(step, time, fraction, finished)
 

@@ -3,7 +3,7 @@
 The cell shears with the flow: its lattice at strain gamma has rows (L_x, 0, 0), (gamma L_y, L_y, 0),
 (0, 0, h). Because (gamma L_y, L_y, 0) - (L_x, 0, 0) is itself a lattice vector, the lattice points at
 strain gamma and gamma - L_x/L_y coincide, so the strain is kept in [-L_x/(2 L_y), L_x/(2 L_y)) without
-changing any interaction (the paper resets its square cell at unit strain; physics.md).
+changing any interaction (the paper resets its square cell at unit strain; docs/model.md, "Sheared cell").
 
 Steps are explicit second-order Runge-Kutta (Heun) with the embedded Euler solution as error estimate:
     k1 = U(x_n, gamma_n),  x* = x_n + dt k1,  k2 = U(x*, gamma_n + dt gamma_dot),

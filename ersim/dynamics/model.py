@@ -1,6 +1,6 @@
 """The ER monolayer as a dynamical system: electrostatic forces into the Stokesian-dynamics solve.
 
-Paper Eq. 5 in the units of physics.md: hydrodynamic forces in 6 pi eta a^2 gamma_dot, electrostatic forces
+Paper Eq. 5 in the units of docs/model.md "Units": hydrodynamic forces in 6 pi eta a^2 gamma_dot, electrostatic forces
 in 12 pi eps a^2 (beta E)^2, so the interparticle force entering the hydrodynamics is F^P / Ma, and
     U - U_inf = R_FU^-1 . (F^P / Ma + R_FE : E_inf).
 Time is in 1/gamma_dot. A field-only run (``shear = false``) keeps the same units at the configured Ma
@@ -19,7 +19,7 @@ from ersim.config import SimulationConfig
 from ersim.geometry import minimum_gap, monolayer_cell, sheared_lattice
 from ersim.rheology import RHEOLOGY_NAMES, monolayer_rheology
 
-#: Direction of the applied field (physics.md: E along y, orthogonal to the flow).
+#: Direction of the applied field (docs/model.md, "System": E along y, orthogonal to the flow).
 FIELD_DIRECTION = (0.0, 1.0, 0.0)
 
 
@@ -61,7 +61,7 @@ class MonolayerModel:
         return self._hydrodynamics(positions, lattice, self._electrostatics(positions, lattice)).velocities
 
     def snapshot(self, positions: np.ndarray, strain: float) -> Snapshot:
-        """Velocities and the observables of physics.md at one configuration.
+        """Velocities and the observables of docs/model.md ("Rheology") at one configuration.
 
         ``energy`` is the electrostatic energy per particle W/N in units of 4 pi eps a^3 beta E^2
         (an isolated sphere: -1/2; NaN without a field); ``min_gap`` is the smallest surface gap r/a - 2.

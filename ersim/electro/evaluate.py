@@ -1,11 +1,11 @@
 """Induced dipoles, energy, forces and virial of N equal dielectric spheres in a uniform field (paper Section III).
 
-Units (physics.md): lengths a; dipoles 4 pi eps a^3 beta E (an isolated sphere has dipole e, the unit
+Units (docs/model.md, "Units"): lengths a; dipoles 4 pi eps a^3 beta E (an isolated sphere has dipole e, the unit
 field direction); energy 4 pi eps a^3 beta E^2; forces 12 pi eps a^2 (beta E)^2; virial
 12 pi eps a^3 (beta E)^2. In these units F = -(1/(3 beta)) dW/dx.
 
 Far field: S_far = M^-1 . e with M = I - beta T the Ewald-summed dipole potential matrix (paper Eq. 26,
-ersim.electro.ewald). Near field (paper Eq. 24 at the dipole level, physics.md "Electrostatics"): every pair
+ersim.electro.ewald). Near field (paper Eq. 24 at the dipole level, docs/model.md "Electrostatics"): every pair
 (images included) closer than s_off = NEAR_FIELD_CUTOFF adds to both of its spheres
 
     Delta S = H(s) [Delta p_par(s) d d + Delta p_perp(s) (I - d d)] . e,     Delta p = p_exact - p_far,
@@ -17,7 +17,7 @@ so that dipoles, energy and forces are smooth. The energy is W = -1/2 sum_a S_a 
 cell); far-field forces are paper Eq. 30 with the many-body dipoles, near-field forces the exact derivative
 of the pair energies w = -(Delta p_par c^2 + Delta p_perp (1 - c^2)) H, c = d . e. The virial is
 -sum over pairs and images of r F, for the periodic far field the Ewald strain derivative of W (reciprocal
-part included); its yx component gives eta_xF (physics.md).
+part included); its yx component gives eta_xF (paper Eq. 36c).
 """
 
 from __future__ import annotations

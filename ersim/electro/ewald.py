@@ -45,7 +45,7 @@ from ersim.geometry import (
 
 from . import _ewald_kernels as _k
 
-#: Default relative accuracy of the Ewald sums (the issue asks for 1e-8 or better). Measured against
+#: Default relative accuracy of the Ewald sums (requested per sum; the realised errors are smaller). Measured against
 #: 1e-15 sums (tests, monolayer N = 25 and 100): dipoles and energy 1e-12, forces 5e-12, virial 1e-10.
 DEFAULT_ACCURACY = 1e-9
 
@@ -350,7 +350,7 @@ def dipole_propagator(positions, lattice, params: EwaldParameters | None = None)
 
 
 def beta_from_eps_ratio(eps_ratio) -> float:
-    """Clausius-Mossotti factor beta = (eps_p/eps - 1) / (eps_p/eps + 2) (physics.md, "System").
+    """Clausius-Mossotti factor beta = (eps_p/eps - 1) / (eps_p/eps + 2) (docs/model.md, "System").
 
     Raises ValueError unless eps_ratio is a finite number > 0; eps_ratio = 1 (beta = 0: the spheres are
     not polarised) is also refused.

@@ -13,7 +13,7 @@ solution of Laplace's equation (Jeffrey 1973, Proc. R. Soc. A 335, 355; method i
 "far field" means two point dipoles with mutual induction, p_par = 1/(1 - 2b), p_perp = 1/(1 + b),
 b = beta / s^3 (each point dipole sees E plus the other's dipole field).
 
-Energy and force: at fixed field the pair energy is W = -1/2 sum P.E (physics.md), i.e.
+Energy and force: at fixed field the pair energy is W = -1/2 sum P.E (paper Eq. 16), i.e.
 
     W = -(p_par cos^2 th + p_perp sin^2 th)   in units of 4 pi eps a^3 beta E^2,   cos th = e.d,
 

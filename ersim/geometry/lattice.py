@@ -8,7 +8,7 @@ Conventions shared by every engine of ersim:
   or ``None`` for an unbounded fluid;
 * a lattice must be right-handed (det > 0) and non-singular.
 
-The sheared monolayer cell of the paper (physics.md, "System") has rows
+The sheared monolayer cell of the paper (docs/model.md, "Sheared cell") has rows
 (L_x, 0, 0), (gamma L_y, L_y, 0), (0, 0, h) with strain gamma and sheet spacing h.
 """
 

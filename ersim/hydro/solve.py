@@ -6,7 +6,7 @@ with M_inf the far-field FTS mobility (mobility.grand_mobility) and the pair cor
 pair_resistance. R maps (U - U_inf, Omega - Omega_inf, -e_inf) to the (F, T, s) the particles exert on the
 fluid (eta = a = 1, stresslets in the orthonormal basis e_p). Partitioned into velocity (V) and strain (E)
 parts, with F^P the applied forces/torques (paper Eq. 4; the stresslets in resistance form
-following paper Eq. 7, as in physics.md):
+paper Eqs. 8a-b; docs/model.md, "Hydrodynamics"):
     V - V_inf = R_VV^-1 (F^P + R_VE e_inf),
     S^P = -R_EV R_VV^-1 F^P,        S^H = (R_EE - R_EV R_VV^-1 R_VE) e_inf,
 S the particle stresslet (an isolated sphere has S = (20/3) pi eta a^3 E_inf).
@@ -15,14 +15,14 @@ Imposed flow u = shear_rate y e_x: E_inf = shear_rate/2 (e_x e_y + e_y e_x), Ome
 U_inf(x) = shear_rate y e_x at each centre. In a sheared periodic cell the lattice carries the imposed flow
 (Lees-Edwards), the Ewald sums give the disturbance only.
 
-Monolayer reduction (physics.md): with all centres in one plane z = const, a lattice (or none) with a_1, a_2
+Monolayer reduction (docs/model.md "System"): with all centres in one plane z = const, a lattice (or none) with a_1, a_2
 in the plane and a_3 along z, in-plane forces and torques about z, the problem splits under z -> -z. Only the
 even unknowns U_x, U_y, Omega_z and e_1, e_2, e_3 (S_xx, S_xy, S_yy with S_zz = -S_xx - S_yy) are solved;
 U_z = Omega_x = Omega_y = 0 and S_xz = S_yz = 0 exactly.
 
 Units: forces in 6 pi eta a V, torques in 8 pi eta a^2 V, stresslets in (10/3) pi eta a^2 V, velocities in V,
 angular velocities in V/a and shear_rate in V/a for any velocity scale V. With V = a gamma_dot and
-shear_rate = 1 these are the units of physics.md (an isolated sphere in shear has S_xy = 1 and rotates at
+shear_rate = 1 these are the units of docs/model.md (an isolated sphere in shear has S_xy = 1 and rotates at
 -1/2 about z); with shear_rate = 0 an isolated sphere moves at exactly the force and rotates at the torque.
 """
 

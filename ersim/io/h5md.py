@@ -16,7 +16,7 @@ and resizable along the first (time) axis. Steps strictly increase within a seri
 are separate series; the runner writes both at each output time, and MDAnalysis (which indexes every
 observable by frame number) needs that cadence.
 
-Units are reduced (physics.md, "Units"): lengths in sphere radii a, time in 1/gamma_dot (field-only runs:
+Units are reduced (docs/model.md, "Units"): lengths in sphere radii a, time in 1/gamma_dot (field-only runs:
 1/gamma_dot at the configured Ma, the paper's Fig. 4 convention), viscosities relative to eta, normal stress differences in
 eta gamma_dot, energy per particle in 4 pi eps a^3 beta E^2 (as ersim.dynamics.model defines it). Each
 dataset states its unit in the attribute ``ersim_unit``. The H5MD attribute ``unit`` is left out on
@@ -66,7 +66,7 @@ from ersim.geometry.lattice import validate_lattice, validate_positions
 FORMAT_NAME = "ersim-h5md"
 FORMAT_VERSION = 1
 
-#: Names of the scalar observables a run may record (physics.md, "Rheology of the monolayer").
+#: Names of the scalar observables a run may record (docs/model.md, "Rheology").
 OBSERVABLE_NAMES: tuple[str, ...] = (
     "eta_T",
     "eta_H",

@@ -1,6 +1,6 @@
 """Bulk rheology of the sheared ER monolayer from stresslets and the electrostatic virial (paper Eqs. 35-40).
 
-Derivation of the prefactors (physics.md, "Rheology of the monolayer"; Batchelor 1970 for the bulk stress).
+Derivation of the prefactors (docs/model.md, "Rheology"; paper Eq. 6; Batchelor 1970 for the bulk stress).
 The particle contribution to the bulk stress of a suspension is
 
     Sigma^p = n <S^H> + n <S^P> - n <x F^P>,      n = N / (A 2a)
@@ -147,7 +147,7 @@ def monolayer_rheology(
 
 
 def shear_stress_electrostatic(eta_total: float, mason) -> float:
-    """Shear stress in electrostatic units, tau = eta_T Ma (physics.md; paper Fig. 6) [2 eps (beta E)^2]."""
+    """Shear stress in electrostatic units, tau = eta_T Ma (paper Fig. 6) [2 eps (beta E)^2]."""
     mason = _validate_mason(mason)
     if math.isinf(mason):
         raise ValueError("the electrostatic stress unit does not exist without a field (Ma = inf)")

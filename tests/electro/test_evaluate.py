@@ -391,7 +391,7 @@ def test_forces_near_contact_many_body():
 @pytest.mark.parametrize("near_field", [False, True])
 def test_sheared_chain_resists_shear(near_field):
     """A field-aligned chain tilted by the shear u = y e_x (top to +x) is pulled back: the field-direction
-    torque gives the top sphere F_x < 0, so virial_yx = -sum r_y F_x > 0 (eta_xF > 0, physics.md)."""
+    torque gives the top sphere F_x < 0, so virial_yx = -sum r_y F_x > 0 (eta_xF > 0, paper Eq. 36c)."""
     chain = np.array([[0.0, 0.0, 0.0], [0.3, 2.05, 0.0], [0.6, 4.1, 0.0]])
     res = evaluate(chain, None, 4.0, (0, 1, 0), near_field)
     assert res.forces[2, 0] < 0 < res.forces[0, 0]

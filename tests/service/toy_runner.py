@@ -80,7 +80,7 @@ def lattice_at(time: float, config) -> np.ndarray:
 
 
 def run_toy(config, path, *, resume: bool = True, on_checkpoint=None) -> ToyProgress:
-    """Run the toy model into ``path`` (the issue 4 runner contract)."""
+    """Run the toy model into ``path`` (the runner contract of worker.loop)."""
     path = Path(path)
     every = int(os.environ.get("ERSIM_TOY_CHECKPOINT_EVERY", "5"))
     delay = float(os.environ.get("ERSIM_TOY_OUTPUT_SECONDS", "0"))
