@@ -33,7 +33,9 @@ def heading_anchors(path: Path) -> set[str]:
 
 def test_api_table_lists_exactly_the_openapi_operations(tmp_path):
     spec = create_app(Settings(data_dir=tmp_path)).openapi()
-    served = {(method.upper(), re.sub(r"\{[^}]+\}", "{}", path)) for path, ops in spec["paths"].items() for method in ops}
+    served = {
+        (method.upper(), re.sub(r"\{[^}]+\}", "{}", path)) for path, ops in spec["paths"].items() for method in ops
+    }
     rows = re.findall(r"^\| `(GET|POST|PUT|PATCH|DELETE) (/[^`]*)` \|", (DOCS / "api.md").read_text(), re.M)
     documented = [(method, re.sub(r"\{[^}]+\}", "{}", path)) for method, path in rows]
     assert len(documented) == len(set(documented)), "an operation is listed twice in docs/api.md"
@@ -62,9 +64,7 @@ def test_relative_links_resolve(doc):
             continue  # http(s), mailto
         file_part, _, anchor = target.partition("#")
         linked = (doc.parent / file_part).resolve() if file_part else doc
-        if not linked.exists():
-            broken.append(target)
-        elif anchor and linked.suffix == ".md" and anchor not in heading_anchors(linked):
+        if not linked.exists() or (anchor and linked.suffix == ".md" and anchor not in heading_anchors(linked)):
             broken.append(target)
     assert not broken
 
