@@ -1,7 +1,7 @@
 """Typed, validated simulation configuration (also the JSON body of the service's jobs).
 
-Units (docs/model.md, "Units"): lengths in sphere radii a, time in 1/gamma_dot (with shear) or in
-eta / (2 eps (beta E)^2) (field-only runs, ``shear = false``), Mason number
+Units (docs/model.md, "Units"): lengths in sphere radii a, time in 1/gamma_dot (field-only runs, ``shear =
+false``: 1/gamma_dot at the configured Ma, i.e. Ma^-1 eta / (2 eps (beta E)^2)), Mason number
 Ma = eta gamma_dot / (2 eps (beta E)^2).
 """
 
