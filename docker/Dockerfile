@@ -15,7 +15,7 @@ COPY ersim ersim
 COPY server server
 COPY worker worker
 COPY migrations migrations
-# Installed in place (editable): the server finds migrations/ next to the server package. psycopg is the
+# Installed in place (editable; a wheel install carries the migrations package as well). psycopg is the
 # PostgreSQL driver of the shared-queue deployment (docker/compose.postgres.yaml).
 RUN pip install --upgrade pip && pip install -e . "psycopg[binary]>=3.2" \
     && useradd --create-home --uid 1000 ersim && mkdir -p /data/results && chown -R ersim:ersim /data
