@@ -17,13 +17,11 @@ import argparse
 import multiprocessing
 import secrets
 import statistics
-import sys
 import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-TESTS_SERVICE = Path(__file__).resolve().parents[1] / "tests" / "service"
 TINY = {"n_particles": 3, "duration": 0.2, "output_interval": 0.1}
 
 
@@ -44,12 +42,11 @@ def noop_runner(config, path, *, resume=True, on_checkpoint=None):
 
 
 def _worker_process(url: str, results_dir: str, runner_name: str, start_line, out_queue) -> None:
-    sys.path.insert(0, str(TESTS_SERVICE))
     from server.store import JobStore, make_engine
     from worker.loop import Worker
 
     if runner_name == "toy":
-        from toy_runner import run_toy as runner
+        from tests.support.toy_runner import run_toy as runner
     else:
         runner = noop_runner
     store = JobStore(make_engine(url))

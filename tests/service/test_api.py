@@ -9,10 +9,10 @@ from concurrent.futures import ThreadPoolExecutor
 import h5py
 import numpy as np
 import pytest
-from service_support import ServerProcess, wait_for
 
-io = pytest.importorskip("ersim.io")
-toy_runner = pytest.importorskip("toy_runner")
+from ersim import io
+from tests.support import toy_runner
+from tests.support.service import ServerProcess, wait_for
 
 SMALL = {"n_particles": 5, "duration": 2.0, "output_interval": 0.1, "seed": 3}
 LONG = {"n_particles": 5, "duration": 100.0, "output_interval": 0.1}  # 1000 outputs, ~20 s with the delay

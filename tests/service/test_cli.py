@@ -9,14 +9,12 @@ from pathlib import Path
 
 import httpx
 import pytest
-from service_support import free_port, service_env
 
 from ersim.config import SimulationConfig
 from server.settings import Settings
 from server.store import JobStore, make_engine
 from server.store.migrate import upgrade
-
-pytest.importorskip("toy_runner")
+from tests.support.service import free_port, service_env
 
 
 def ersim(*args: str, cwd: Path | None = None, **env: str) -> subprocess.CompletedProcess:

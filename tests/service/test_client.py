@@ -8,11 +8,9 @@ import sys
 
 import pytest
 
+from ersim import io
 from ersim.client import ErsimClient, ErsimError
 from ersim.client_cli import main
-
-io = pytest.importorskip("ersim.io")
-pytest.importorskip("toy_runner")
 
 SMALL = {"n_particles": 5, "duration": 2.0, "output_interval": 0.1}
 

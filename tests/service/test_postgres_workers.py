@@ -15,17 +15,13 @@ import time
 from collections import Counter
 from pathlib import Path
 
-import pg
-import pytest
-from service_support import ServerProcess, assert_same_as_uninterrupted, run_log, service_env, wait_for
-
 from ersim.config import SimulationConfig
 from server.store import JobStore, make_engine
 from server.store.queue import resolve_result_path
+from tests.support import pg, toy_runner
+from tests.support.service import ServerProcess, assert_same_as_uninterrupted, run_log, service_env, wait_for
 from worker.loop import Worker
 from worker.wakeup import NotifyWaiter
-
-toy_runner = pytest.importorskip("toy_runner")
 
 TINY = {"n_particles": 3, "duration": 0.2, "output_interval": 0.1}  # 2 outputs, one checkpoint
 MEDIUM = {"n_particles": 5, "duration": 4.0, "output_interval": 0.05}  # 80 outputs, 16 checkpoints

@@ -12,7 +12,6 @@ import time
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
-from service_support import expire_leases
 from sqlalchemy import inspect, select, text, update
 
 from ersim.config import SimulationConfig
@@ -28,6 +27,7 @@ from server.store import (
 from server.store.db import readonly
 from server.store.migrate import current_revision, downgrade, upgrade
 from server.store.models import Base
+from tests.support.service import expire_leases
 
 CONFIG = SimulationConfig(n_particles=4, duration=1.0, output_interval=0.1)
 

@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from service_support import ServerProcess, wait_for
 
+from ersim import io, simulation
 from ersim.config import SimulationConfig
 from server.store.queue import resolve_result_path
+from tests.support.service import ServerProcess, wait_for
 from worker.loop import Worker
-
-simulation = pytest.importorskip("ersim.simulation")
-io = pytest.importorskip("ersim.io")
 
 CONFIG = {"n_particles": 4, "area_fraction": 0.2, "mason": 1.0, "duration": 0.3, "output_interval": 0.05, "seed": 2}
 

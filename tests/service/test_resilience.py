@@ -11,10 +11,9 @@ import time
 from collections import Counter
 
 import numpy as np
-import pytest
-from service_support import ServerProcess, assert_same_as_uninterrupted, run_log, wait_for
 
-io = pytest.importorskip("ersim.io")
+from ersim import io
+from tests.support.service import ServerProcess, assert_same_as_uninterrupted, run_log, wait_for
 
 SMALL = {"n_particles": 4, "duration": 1.0, "output_interval": 0.05}
 MEDIUM = {"n_particles": 5, "duration": 6.0, "output_interval": 0.05}  # 120 outputs, 24 checkpoints

@@ -4,15 +4,15 @@ answers that match the documented schemas, status codes and media types."""
 from __future__ import annotations
 
 import pytest
-from service_support import ServerProcess
 
 from ersim.config import SimulationConfig
 from server.store import JobStore, make_engine
 from server.store.migrate import upgrade
 from server.store.queue import resolve_result_path
+from tests.support import toy_runner
+from tests.support.service import ServerProcess
 
-schemathesis = pytest.importorskip("schemathesis")
-toy_runner = pytest.importorskip("toy_runner")
+schemathesis = pytest.importorskip("schemathesis", reason="API fuzzing needs schemathesis (the [test] extra)")
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from schemathesis.checks import (  # noqa: E402
     content_type_conformance,

@@ -5,10 +5,10 @@ from __future__ import annotations
 import multiprocessing
 
 import pytest
-from conftest import service_env
 
 from server.store import JobStore, make_engine
 from server.store.storage import MARKER_NAME, ResultsStorageMismatch, bind_results_dir
+from tests.support.service import service_env
 
 
 def test_first_starter_binds_and_later_ones_must_match(store, tmp_path):

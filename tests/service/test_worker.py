@@ -9,14 +9,13 @@ import time
 
 import numpy as np
 import pytest
-from service_support import expire_leases
 
+from ersim import io
 from ersim.config import SimulationConfig
 from server.store.queue import resolve_result_path
+from tests.support import toy_runner
+from tests.support.service import expire_leases
 from worker.loop import Worker
-
-io = pytest.importorskip("ersim.io")
-toy_runner = pytest.importorskip("toy_runner")
 
 CONFIG = SimulationConfig(n_particles=6, duration=2.0, output_interval=0.1)
 

@@ -1,6 +1,6 @@
 """Fixtures of the dashboard and plot tests: real ``ersim serve`` processes and Debian's headless Chromium.
 
-Servers come from tests/service/conftest.py (real CLI on 127.0.0.1, SQLite, HDF5 results). The browser is
+Servers come from ``tests.support.service`` (real CLI on 127.0.0.1, SQLite, HDF5 results). The browser is
 ``/usr/bin/chromium`` (Debian package ``chromium``) driven by the ``playwright`` package; without either,
 browser tests skip with the install commands. Screenshots go to ``test-artifacts/web/``.
 """
@@ -9,15 +9,11 @@ from __future__ import annotations
 
 import os
 import shutil
-import sys
 from pathlib import Path
 
 import pytest
 
-sys.path.append(
-    str(Path(__file__).resolve().parent)
-)  # web_support; after tests/service, whose conftest is imported by name
-from web_support import ARTIFACTS, CHROMIUM, CHROMIUM_ARGS, INSTALL_HINT
+from tests.support.browser import ARTIFACTS, CHROMIUM, CHROMIUM_ARGS, INSTALL_HINT
 
 
 @pytest.fixture(scope="session")

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import httpx
 import pytest
-from web_support import ServerProcess
+
+from tests.support.service import ServerProcess
 
 REAL_RUNNER = "ersim.simulation:run_simulation"
 TINY = {

@@ -10,9 +10,10 @@ import xml.etree.ElementTree as ET
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
-from web_support import ROOT, ServerProcess, wait_for
 
 from server.routes.plots import DPI, paper_points, render
+from tests.support import ROOT
+from tests.support.service import ServerProcess, wait_for
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 #: Natural sizes of the figures of ersim.plots (inches) at DPI pixels per inch.
