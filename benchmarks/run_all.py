@@ -1,17 +1,21 @@
 """``make bench``: every benchmark in one run (timings, not tests)."""
 
-from benchmarks import bench_dynamics, bench_electro, bench_hydro, bench_queue
+from benchmarks import bench_api, bench_dynamics, bench_electro, bench_hydro, bench_queue, bench_resistance_table
 
 
 def main() -> int:
     print("== hydrodynamics: ersim.hydro.solve ==")
     bench_hydro.main([])
+    print("\n== two-sphere resistance table: ersim.hydro.resistance_scalars ==")
+    bench_resistance_table.main([])
     print("\n== electrostatics: ersim.electro.evaluate ==")
     bench_electro.main([])
     print("\n== coupled time step ==")
     bench_dynamics.main([])
     print("\n== job queue (8 workers, SQLite and PostgreSQL) ==")
     bench_queue.main([])
+    print("\n== REST API under load (4 workers draining 40 jobs) ==")
+    bench_api.main([])
     return 0
 
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -325,39 +324,27 @@ def test_scalar_and_array_shapes():
     assert grid["Y12M"][2, 3] == single["Y12M"]
 
 
-def test_speed_of_cached_table():
+def test_cached_table_file_reloads_to_the_same_values():
+    # timings of the evaluation and of the load: benchmarks/bench_resistance_table.py
     rng = np.random.default_rng(1)
     s = 2.0 + 10.0 ** rng.uniform(-7.0, 1.5, 10_000)
-    resistance_scalars(s)
-    best = min(_timed(resistance_scalars, s) for _ in range(5))
-    assert best < 0.01  # measured ~2 ms
+    values = resistance_scalars(s)
     path = rf.table_path()
     assert path.exists()
-    assert min(_timed(_load, path) for _ in range(3)) < 0.05  # measured ~3 ms
-
-
-def _load(path):
     with np.load(path) as data:
-        return rf._Table({key: data[key] for key in data.files})
+        reloaded = rf._Table({key: data[key] for key in data.files}).evaluate(s)
+    np.testing.assert_array_equal(reloaded, np.column_stack([values[name] for name in rf.SCALAR_NAMES]))
 
 
-def _timed(func, *args):
-    start = time.perf_counter()
-    func(*args)
-    return time.perf_counter() - start
-
-
-def test_table_builds_from_scratch_within_budget(tmp_path, monkeypatch):
-    # CI starts with an empty cache: recurrences + table must take < 30 s (measured ~6 s after compilation)
+def test_table_builds_from_scratch_in_an_empty_cache(tmp_path, monkeypatch):
+    # CI starts with an empty cache (time of the build: benchmarks/bench_resistance_table.py)
     monkeypatch.setenv("ERSIM_CACHE_DIR", str(tmp_path))
     rf._series_u_coefficients.cache_clear()
     rf._remainder_coefficients.cache_clear()
     rf._near_contact_constants.cache_clear()
     rf._table.cache_clear()
     try:
-        start = time.perf_counter()
         value = resistance_scalars(2.7)
-        assert time.perf_counter() - start < 30.0
         assert rf.table_path().parent == tmp_path and rf.table_path().exists()
     finally:
         rf._table.cache_clear()

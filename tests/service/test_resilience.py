@@ -5,9 +5,7 @@ from __future__ import annotations
 import os
 import signal
 import sqlite3
-import statistics
 import threading
-import time
 from collections import Counter
 
 import numpy as np
@@ -24,34 +22,30 @@ def rows(data_dir, query: str) -> list:
         return conn.execute(query).fetchall()
 
 
-def test_four_workers_drain_forty_jobs_without_running_any_twice(tmp_path, record_property):
+def test_four_workers_drain_forty_jobs_without_running_any_twice(tmp_path):
+    # drain time and GET latency under this load: benchmarks/bench_api.py
     log_path = tmp_path / "runs.log"
     server = ServerProcess(tmp_path / "data", workers=4, ERSIM_TOY_RUN_LOG=str(log_path)).start()
-    latencies: list[float] = []
+    statuses: list[int] = []
     try:
         with server.client() as http:
             ids = [http.post("/jobs", json={**SMALL, "seed": i}).json()["id"] for i in range(40)]
             done = threading.Event()
 
-            def poll():  # GET /jobs/{id} latency while the workers drain the queue
+            def poll():  # GET /jobs/{id} while the workers drain the queue
                 with server.client() as poller:
                     while not done.is_set():
-                        for job_id in ids[::5]:
-                            started = time.perf_counter()
-                            assert poller.get(f"/jobs/{job_id}").status_code == 200
-                            latencies.append(time.perf_counter() - started)
+                        statuses.extend(poller.get(f"/jobs/{job_id}").status_code for job_id in ids[::5])
 
             pollers = [threading.Thread(target=poll) for _ in range(2)]
             for thread in pollers:
                 thread.start()
-            started = time.monotonic()
             wait_for(
                 lambda: rows(server.data_dir, "SELECT count(*) FROM jobs WHERE status = 'completed'")[0][0] == 40,
                 120,
                 interval=0.2,
                 what="40 completed jobs",
             )
-            drain_seconds = time.monotonic() - started
             done.set()
             for thread in pollers:
                 thread.join()
@@ -69,24 +63,7 @@ def test_four_workers_drain_forty_jobs_without_running_any_twice(tmp_path, recor
     for _, _, _, _, _, _, result_path in table:
         steps = io.read_observables(server.data_dir / "results" / result_path, names=["eta_T"])["eta_T"]["step"]
         assert len(steps) == 21 and np.all(np.diff(steps) > 0)
-    latencies.sort()
-    record_property("drain_seconds", round(drain_seconds, 2))
-    record_property(
-        "get_job_latency_ms",
-        {
-            "n": len(latencies),
-            "p50": round(1e3 * statistics.median(latencies), 1),
-            "p95": round(1e3 * latencies[int(0.95 * len(latencies))], 1),
-            "max": round(1e3 * latencies[-1], 1),
-        },
-    )
-    print(
-        f"\n40 jobs / 4 workers drained in {drain_seconds:.1f} s; GET /jobs/{{id}} under load: "
-        f"n={len(latencies)} p50={1e3 * statistics.median(latencies):.1f} ms "
-        f"p95={1e3 * latencies[int(0.95 * len(latencies))]:.1f} ms max={1e3 * latencies[-1]:.1f} ms; "
-        f"jobs per worker {sorted(owners.values())}"
-    )
-    assert statistics.median(latencies) < 0.5
+    assert statuses and set(statuses) == {200}  # the API answered throughout the drain
 
 
 def test_killed_worker_job_resumes_elsewhere_with_identical_numbers(tmp_path):
