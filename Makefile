@@ -1,10 +1,10 @@
-# ersim: the two commands of the README are `make run` and `make test`.
+# ersim: the two commands of the README are `make run` and `make test` (`make test-fast`: the unit tier).
 PYTHON ?= python3
 VENV   ?= .venv
 PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed
 
-.PHONY: install run test bench clean browser
+.PHONY: install run test test-fast bench clean browser
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,10 @@ browser:
 
 test: $(STAMP) browser
 	$(PY) -m pytest -q
+
+# the unit tier for the development loop (about a minute): everything not marked slow
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not slow"
 
 bench: $(STAMP)
 	$(PY) -m benchmarks.run_all
