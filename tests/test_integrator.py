@@ -163,6 +163,7 @@ def test_fixed_euler_steps_follow_the_discrete_map():
     assert errors[1] / errors[0] == pytest.approx(0.5, abs=0.01)
 
 
+@pytest.mark.slow  # a long fixed-step trajectory
 def test_fixed_euler_steps_open_a_turning_pair_along_the_chord():
     """A pair turning rigidly (relative speed omega r, no radial velocity) separates under Euler steps:
     each step multiplies the distance by sqrt(1 + (omega dt)^2), the numerical repulsion of the docstring."""

@@ -279,6 +279,7 @@ def test_concurrent_reads_are_always_consistent(tmp_path):
     assert seen_steps > 10 and seen_ckpt >= 5 and polls > 5
 
 
+@pytest.mark.slow  # writer subprocesses killed with SIGKILL
 @pytest.mark.parametrize("delay", [0.0, 0.013, 0.041])
 def test_sigkill_leaves_readable_file_with_last_checkpoint(tmp_path, delay):
     path = tmp_path / "killed.h5"
@@ -316,6 +317,7 @@ def test_sigkill_leaves_readable_file_with_last_checkpoint(tmp_path, delay):
         assert f["particles/all/position/value"].shape[0] == step + 1
 
 
+@pytest.mark.slow  # writer subprocesses killed with SIGKILL
 def test_kill_between_slot_and_marker_keeps_previous_checkpoint(tmp_path):
     path = tmp_path / "killed.h5"
     proc = _start_child(path, "marker")
@@ -330,6 +332,7 @@ def test_kill_between_slot_and_marker_keeps_previous_checkpoint(tmp_path):
     np.testing.assert_array_equal(read_observables(path, ["eta_T"])["eta_T"]["step"], np.arange(1, 11))
 
 
+@pytest.mark.slow  # writer subprocesses killed with SIGKILL
 def test_kill_right_after_reopening_leaves_readable_file(tmp_path):
     path = tmp_path / "run.h5"
     write_run(path, range(6), checkpoint_every=2)
@@ -413,6 +416,7 @@ def _ersim(*args):
     return subprocess.run([sys.executable, "-m", "ersim", *args], capture_output=True, text=True, env=env, timeout=60)
 
 
+@pytest.mark.slow  # ersim summary subprocesses
 def test_summary_cli(tmp_path):
     path = tmp_path / "run.h5"
     rng = np.random.default_rng(8)

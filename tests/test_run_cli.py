@@ -35,6 +35,7 @@ def finished_run(tmp_path_factory):
     return d, out
 
 
+@pytest.mark.slow  # ersim subprocesses
 def test_run_writes_file_and_progress(finished_run):
     d, out = finished_run
     assert (d / "r.h5").is_file()
@@ -45,6 +46,7 @@ def test_run_writes_file_and_progress(finished_run):
     assert resumed.returncode == 0, resumed.stderr
 
 
+@pytest.mark.slow  # ersim subprocesses
 @pytest.mark.parametrize("kind", ["viscosity", "energy", "snapshot"])
 def test_plot_kinds_are_png(finished_run, kind):
     d, _ = finished_run
@@ -54,6 +56,7 @@ def test_plot_kinds_are_png(finished_run, kind):
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
 
 
+@pytest.mark.slow  # ersim subprocesses
 def test_bad_config_is_a_message_not_a_traceback(tmp_path):
     (tmp_path / "bad.json").write_text(
         json.dumps({"n_particles": -3, "area_fraction": 0.95, "mason": -1, "colour": "red"})
@@ -110,6 +113,7 @@ def test_convergence_study_varies_one_factor_at_a_time():
         assert v.config.mason_number == baseline.config.mason_number and v.config.initial == "chained"
 
 
+@pytest.mark.slow  # ersim subprocesses
 def test_convergence_command_prints_the_study_beside_the_paper(tmp_path):
     out = ersim(
         "reproduce",
@@ -226,6 +230,7 @@ def test_ensemble_averages_pool_seeds_with_a_student_t_interval(tmp_path):
     assert later["eta_T"]["mean"] != single["eta_T"]["mean"]
 
 
+@pytest.mark.slow  # ersim subprocesses
 @pytest.mark.parametrize(
     "bad, message",
     [

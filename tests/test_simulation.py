@@ -169,6 +169,7 @@ def test_rigid_pair_has_no_interparticle_shear_or_normal_stress(angle):
     assert abs(loose["chi_ER"]) > 0.1
 
 
+@pytest.mark.slow  # long coupled runs
 def test_chained_start_forms_with_the_runs_contact_floor():
     """The chains of the chained start (paper Fig. 4(b)) touch at the run's own contact floor, so a run with a
     coarser floor starts from gaps it accepts (with the default floor they close to ~1e-6)."""

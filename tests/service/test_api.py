@@ -14,6 +14,8 @@ from ersim import io
 from tests.support import toy_runner
 from tests.support.service import ServerProcess, wait_for
 
+pytestmark = pytest.mark.slow  # a real ersim serve process and its workers
+
 SMALL = {"n_particles": 5, "duration": 2.0, "output_interval": 0.1, "seed": 3}
 LONG = {"n_particles": 5, "duration": 100.0, "output_interval": 0.1}  # 1000 outputs, ~20 s with the delay
 

@@ -16,6 +16,8 @@ from server.store import JobStore, make_engine
 from server.store.migrate import upgrade
 from tests.support.service import free_port, service_env
 
+pytestmark = pytest.mark.slow  # real ersim serve / worker / db subprocesses
+
 
 def ersim(*args: str, cwd: Path | None = None, **env: str) -> subprocess.CompletedProcess:
     return subprocess.run(

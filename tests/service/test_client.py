@@ -12,6 +12,8 @@ from ersim import io
 from ersim.client import ErsimClient, ErsimError
 from ersim.client_cli import main
 
+pytestmark = pytest.mark.slow  # a real ersim serve process, its workers and ersim-client subprocesses
+
 SMALL = {"n_particles": 5, "duration": 2.0, "output_interval": 0.1}
 
 

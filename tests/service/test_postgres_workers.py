@@ -231,6 +231,8 @@ def test_idle_worker_on_listen_wakes_at_once_for_a_new_job(pg_url, tmp_path):
 CHECK_FILE = """
 import json, sys, h5py
 from ersim.io.h5md import load_checkpoint
+
+pytestmark = pytest.mark.slow  # real worker processes on a shared queue
 with h5py.File(sys.argv[1], "r", swmr=True) as f:
     step = load_checkpoint(f)[0]
     n = int((f["observables/eta_T/step"][:] >= 0).sum())

@@ -49,6 +49,7 @@ def _claimer(url: str, worker_id: str, out_path: str, start_line) -> None:
         json.dump(claimed, handle)
 
 
+@pytest.mark.slow  # 4 claiming processes
 def test_claim_is_atomic_across_processes(store, db_url, tmp_path):
     ids = submit_many(store, 160)
     ctx = multiprocessing.get_context("spawn")

@@ -11,6 +11,8 @@ from server.store.queue import resolve_result_path
 from tests.support.service import ServerProcess, wait_for
 from worker.loop import Worker
 
+pytestmark = pytest.mark.slow  # the real engine under a real ersim serve
+
 CONFIG = {"n_particles": 4, "area_fraction": 0.2, "mason": 1.0, "duration": 0.3, "output_interval": 0.05, "seed": 2}
 
 

@@ -9,9 +9,12 @@ import threading
 from collections import Counter
 
 import numpy as np
+import pytest
 
 from ersim import io
 from tests.support.service import ServerProcess, assert_same_as_uninterrupted, run_log, wait_for
+
+pytestmark = pytest.mark.slow  # real ersim serve processes, killed and restarted
 
 SMALL = {"n_particles": 4, "duration": 1.0, "output_interval": 0.05}
 MEDIUM = {"n_particles": 5, "duration": 6.0, "output_interval": 0.05}  # 120 outputs, 24 checkpoints

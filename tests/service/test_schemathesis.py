@@ -21,6 +21,8 @@ from schemathesis.checks import (  # noqa: E402
     status_code_conformance,
 )
 
+pytestmark = pytest.mark.slow  # API fuzzing against a real ersim serve
+
 CASES: list[str] = []
 
 

@@ -9,6 +9,8 @@ import pytest
 
 from tests.support.service import ServerProcess
 
+pytestmark = pytest.mark.slow  # real ersim serve processes and headless Chromium
+
 REAL_RUNNER = "ersim.simulation:run_simulation"
 TINY = {
     "n_particles": "4",

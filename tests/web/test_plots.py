@@ -15,6 +15,8 @@ from server.routes.plots import DPI, paper_points, render
 from tests.support import ROOT
 from tests.support.service import ServerProcess, wait_for
 
+pytestmark = pytest.mark.slow  # a real ersim serve process, its worker and its plots
+
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 #: Natural sizes of the figures of ersim.plots (inches) at DPI pixels per inch.
 SIZES = {"viscosity": (900, 600), "energy": (700, 350), "snapshot": (550, 550)}
