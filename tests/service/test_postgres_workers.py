@@ -23,6 +23,8 @@ from tests.support.service import ServerProcess, assert_same_as_uninterrupted, r
 from worker.loop import Worker
 from worker.wakeup import NotifyWaiter
 
+pytestmark = pytest.mark.slow  # real worker processes on a shared queue
+
 TINY = {"n_particles": 3, "duration": 0.2, "output_interval": 0.1}  # 2 outputs, one checkpoint
 MEDIUM = {"n_particles": 5, "duration": 4.0, "output_interval": 0.05}  # 80 outputs, 16 checkpoints
 
@@ -232,7 +234,6 @@ CHECK_FILE = """
 import json, sys, h5py
 from ersim.io.h5md import load_checkpoint
 
-pytestmark = pytest.mark.slow  # real worker processes on a shared queue
 with h5py.File(sys.argv[1], "r", swmr=True) as f:
     step = load_checkpoint(f)[0]
     n = int((f["observables/eta_T/step"][:] >= 0).sum())
