@@ -15,6 +15,8 @@ import time
 from collections import Counter
 from pathlib import Path
 
+import pytest
+
 from ersim.config import SimulationConfig
 from server.store import JobStore, make_engine
 from server.store.queue import resolve_result_path
