@@ -336,6 +336,7 @@ def test_cached_table_file_reloads_to_the_same_values():
     np.testing.assert_array_equal(reloaded, np.column_stack([values[name] for name in rf.SCALAR_NAMES]))
 
 
+@pytest.mark.slow  # the recurrences and the table from nothing: about 6 s on an idle core
 def test_table_builds_from_scratch_in_an_empty_cache(tmp_path, monkeypatch):
     # CI starts with an empty cache (time of the build: benchmarks/bench_resistance_table.py)
     monkeypatch.setenv("ERSIM_CACHE_DIR", str(tmp_path))
