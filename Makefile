@@ -1,15 +1,16 @@
-# ersim: the two commands of the README are `make run` and `make test` (`make test-fast`: the unit tier).
+# ersim: the two commands of the README are `make run` and `make test`; `make lint` is the CI's other gate
+# (`make test-fast`: the unit tier).
 PYTHON ?= python3
 VENV   ?= .venv
 PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed
 
-.PHONY: install run test test-fast bench clean browser
+.PHONY: install run test test-fast lint bench clean browser
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet -e '.[test,lint]'
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -31,6 +32,12 @@ test: $(STAMP) browser
 # the unit tier for the development loop (about a minute): everything not marked slow
 test-fast: $(STAMP)
 	$(PY) -m pytest -q -m "not slow"
+
+# style (ruff) and the one-way import layers of pyproject.toml (import-linter); typing (mypy) joins here
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/lint-imports
 
 bench: $(STAMP)
 	$(PY) -m benchmarks.run_all
