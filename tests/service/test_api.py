@@ -9,12 +9,13 @@ from concurrent.futures import ThreadPoolExecutor
 import h5py
 import numpy as np
 import pytest
-from service_support import ServerProcess, wait_for
 
+from ersim import io
 from ersim.analysis import rheology_summary
+from tests.support import toy_runner
+from tests.support.service import ServerProcess, wait_for
 
-io = pytest.importorskip("ersim.io")
-toy_runner = pytest.importorskip("toy_runner")
+pytestmark = pytest.mark.slow  # a real ersim serve process and its workers
 
 SMALL = {"n_particles": 5, "duration": 2.0, "output_interval": 0.1, "seed": 3}
 LONG = {"n_particles": 5, "duration": 100.0, "output_interval": 0.1}  # 1000 outputs, ~20 s with the delay

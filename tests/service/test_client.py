@@ -8,11 +8,11 @@ import sys
 
 import pytest
 
+from ersim import io
 from ersim.cli.client import main
 from ersim.client import ErsimClient, ErsimError
 
-io = pytest.importorskip("ersim.io")
-pytest.importorskip("toy_runner")
+pytestmark = pytest.mark.slow  # a real ersim serve process, its workers and ersim-client subprocesses
 
 SMALL = {"n_particles": 5, "duration": 2.0, "output_interval": 0.1}
 

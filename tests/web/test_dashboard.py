@@ -6,7 +6,10 @@ from __future__ import annotations
 
 import httpx
 import pytest
-from web_support import ServerProcess
+
+from tests.support.service import ServerProcess
+
+pytestmark = pytest.mark.slow  # real ersim serve processes and headless Chromium
 
 REAL_RUNNER = "ersim.simulation:run_simulation"
 TINY = {
