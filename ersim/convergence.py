@@ -28,9 +28,8 @@ from pathlib import Path
 
 from ersim.config import SimulationConfig
 from ersim.dynamics.integrator import IntegratorSettings
+from ersim.observables import PAPER_TABLE_NAMES
 from ersim.reproduce import check_reusable, format_mean_ci
-
-STUDY_NAMES = ("eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER", "chi_T", "chi_H", "chi_ER")
 
 
 @dataclass(frozen=True)
@@ -132,7 +131,7 @@ def study_rows(
     variants: list[Variant], outdir: Path, walls: dict[str, float], transient: float | None = None
 ) -> list[dict]:
     """One row per variant: the averages (mean, ci95) over t >= transient (None: min(1, 0.1 T)) of
-    STUDY_NAMES, tau, steps and wall time."""
+    PAPER_TABLE_NAMES, tau, steps and wall time."""
     from ersim.io import read_progress, rheology_summary
 
     rows = []
@@ -151,7 +150,7 @@ def study_rows(
                 "tolerance": v.settings.tolerance,
                 "fixed_step": v.settings.fixed_step,
                 "contact_gap": v.config.contact_gap,
-                "values": {name: (values[name]["mean"], values[name]["ci95"]) for name in STUDY_NAMES},
+                "values": {name: (values[name]["mean"], values[name]["ci95"]) for name in PAPER_TABLE_NAMES},
                 "tau": math.nan if math.isinf(mason) else eta_t * mason,
                 "steps": read_progress(path)["step"],
                 "wall": walls.get(v.label, math.nan),

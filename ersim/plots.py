@@ -18,18 +18,12 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon
 
 from ersim.io import read_config, read_observables, read_trajectory
+from ersim.observables import BY_NAME, FLOW_CURVE_NAMES
 
-VISCOSITY_NAMES = ("eta_T", "eta_H", "eta_SP", "eta_xF")
-_LABELS = {
-    "eta_T": r"$\eta_T$",
-    "eta_H": r"$\eta_H$",
-    "eta_SP": r"$\eta_{SP}$",
-    "eta_xF": r"$\eta_{xF}$",
-    "eta_ER": r"$\eta_{ER}$",
-    "chi_T": r"$-\chi_T$",
-    "chi_H": r"$-\chi_H$",
-    "chi_ER": r"$-\chi_{ER}$",
-}
+
+def _label(name: str, negate: bool = False) -> str:
+    """Mathtext label of an observable: its registry symbol, with a minus sign when ``negate``."""
+    return f"${'-' if negate else ''}{BY_NAME[name].tex}$"
 
 
 def running_average(values: np.ndarray) -> np.ndarray:
@@ -48,14 +42,14 @@ def _title(path) -> str:
 
 def viscosity_traces(path) -> Figure:
     """Time traces of eta_T, eta_H, eta_SP, eta_xF with running averages (paper Figs. 7-9)."""
-    series = read_observables(path, names=list(VISCOSITY_NAMES))
+    series = read_observables(path, names=list(FLOW_CURVE_NAMES))
     fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True, constrained_layout=True)
-    for ax, name in zip(axes.flat, VISCOSITY_NAMES):
+    for ax, name in zip(axes.flat, FLOW_CURVE_NAMES):
         t, v = series[name]["time"], series[name]["value"]
         ax.plot(t, v, lw=0.8, color="C0")
         if v.size:
             ax.plot(t, running_average(v), ":", lw=2, color="k", label="running average")
-        ax.set_ylabel(_LABELS[name])
+        ax.set_ylabel(_label(name))
         ax.grid(alpha=0.3)
     for ax in axes[1]:
         ax.set_xlabel(r"$t\dot\gamma$")
@@ -70,7 +64,7 @@ def energy_trace(path) -> Figure:
     fig, ax = plt.subplots(figsize=(7, 3.5), constrained_layout=True)
     ax.plot(series["time"], series["value"], lw=0.9)
     ax.set_xlabel(r"$t\dot\gamma$")
-    ax.set_ylabel(r"$W/N$ [$4\pi\epsilon a^3\beta E^2$]")
+    ax.set_ylabel(_label("energy") + r" [$4\pi\epsilon a^3\beta E^2$]")
     ax.grid(alpha=0.3)
     ax.set_title(_title(path), fontsize=10)
     return fig
@@ -134,13 +128,13 @@ def flow_curve(points: list[dict], paper: list[dict] | None = None) -> Figure:
     """
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
     finite = sorted((p for p in points if math.isfinite(p["mason"])), key=lambda p: p["mason"])
-    for color, name in zip(("k", "C0", "C1", "C2"), VISCOSITY_NAMES):
+    for color, name in zip(("k", "C0", "C1", "C2"), FLOW_CURVE_NAMES):
         ma = np.array([p["mason"] for p in finite if name in p])
         if ma.size == 0:
             continue
         mean = np.array([p[name]["mean"] for p in finite if name in p])
         ci = np.array([p[name]["ci95"] for p in finite if name in p])
-        label = _LABELS[name] + (" (|negative|)" if np.any(mean < 0) else "")
+        label = _label(name) + (" (|negative|)" if np.any(mean < 0) else "")
         ax1.errorbar(ma, np.abs(mean), yerr=ci, fmt="o-", color=color, ms=4, capsize=2, label=label)
         if paper:
             pm = [(q["mason"], q[name]["mean"]) for q in paper if name in q and math.isfinite(q["mason"])]
@@ -197,7 +191,7 @@ def normal_stress_curve(points: list[dict], paper: list[dict] | None = None) -> 
         ma = np.array([p["mason"] for p in sel])
         val = sign * np.array([p[name]["mean"] for p in sel])
         ci = np.array([p[name]["ci95"] for p in sel])
-        label = _LABELS[name] if sign < 0 else r"$\chi_H$"
+        label = _label(name, negate=sign < 0)
         ax.errorbar(ma, val, yerr=ci, fmt="o-", color=color, ms=4, capsize=2, label=label)
         if paper:
             pv = [(q["mason"], sign * q[name]["mean"]) for q in paper if name in q and math.isfinite(q["mason"])]

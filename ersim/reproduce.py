@@ -27,9 +27,7 @@ import numpy as np
 from scipy.special import stdtrit
 
 from ersim.config import SimulationConfig
-
-VISCOSITIES = ("eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER")
-NORMAL_STRESSES = ("chi_T", "chi_H", "chi_ER")
+from ersim.observables import TABLE2_NAMES, TABLE4_NAMES
 
 
 @dataclass(frozen=True)
@@ -318,7 +316,7 @@ def main(argv: list[str]) -> int:
     except ValueError as exc:
         print(f"ersim reproduce: {exc}", file=sys.stderr)
         return 2
-    names = VISCOSITIES if args.target == "table2" else NORMAL_STRESSES
+    names = TABLE2_NAMES if args.target == "table2" else TABLE4_NAMES
     paths = {case.name: case_paths(outdir, case, seeds) for case in cases}
     averages = {case.name: ensemble_averages(paths[case.name], args.transient) for case in cases}
     rows = comparison_rows(cases, averages, names)

@@ -15,8 +15,9 @@ import math
 import sys
 
 from ersim.io import NotAnErsimFileError, read_config
-from ersim.io.readers import SUMMARY_NAMES, time_averages
-from ersim.rheology.microstructure import CONTACT_GAP, STRUCTURE_NAMES, structure_averages
+from ersim.io.readers import time_averages
+from ersim.observables import STRUCTURE_NAMES, SUMMARY_NAMES
+from ersim.rheology.microstructure import CONTACT_GAP, structure_averages
 
 
 class _Parser(argparse.ArgumentParser):

@@ -10,7 +10,7 @@ from fastapi.openapi.utils import get_openapi
 from ersim import __version__
 from ersim.config import SimulationConfig
 from server import errors
-from server.routes import dashboard, health, jobs, plots, sweeps
+from server.routes import dashboard, health, jobs, observables, plots, sweeps
 from server.schemas import JobCreate
 from server.settings import Settings
 from server.store import JobStore, make_engine
@@ -31,7 +31,7 @@ def create_app(settings: Settings | None = None, store: JobStore | None = None) 
     app.state.store = store or JobStore(make_engine(settings.resolved_database_url))
     app.state.public_paths = set(OPEN_PATHS)
     errors.install(app)
-    for module in (jobs, sweeps, health):
+    for module in (jobs, sweeps, health, observables):
         app.include_router(module.router)
     app.include_router(plots.jobs_router)
     app.include_router(plots.sweeps_router)

@@ -9,17 +9,8 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from ersim.config import SimulationConfig
-from ersim.io import OBSERVABLE_NAMES as ALL_OBSERVABLE_NAMES
-from ersim.io import SUMMARY_NAMES
-from ersim.rheology.microstructure import STRUCTURE_NAMES
+from ersim.observables import OBSERVABLES, STRUCTURE_NAMES, Group, Observable, PaperFigure, PaperTable
 from server.store.models import Job, JobStatus, Sweep
-
-#: Observables whose mean and 95% confidence half-width /rheology reports.
-RHEOLOGY_NAMES = SUMMARY_NAMES
-#: Every observable the results files hold.
-OBSERVABLE_NAMES = ALL_OBSERVABLE_NAMES
-#: Frame averages of the near-contact microstructure that /structure reports.
-STRUCTURE_VALUE_NAMES = STRUCTURE_NAMES
 
 
 class JobCreate(BaseModel):
@@ -99,9 +90,8 @@ class StructureOut(BaseModel):
     window: StructureWindow
     contact_gap: float = Field(description="surface gap [a] below which a pair counts as near contact")
     values: dict[str, float | None] = Field(
-        description="frame averages: coordination, fabric_xx/yy/xy, compressional_fraction, log10_gap, clusters, "
-        "largest_cluster, spanning and network (fractions of the frames); null where no frame has a "
-        "near-contact pair"
+        description=f"frame averages of {', '.join(STRUCTURE_NAMES)} (spanning and network: fractions of the "
+        "frames); null where no frame has a near-contact pair"
     )
 
 
@@ -165,6 +155,32 @@ class SweepOut(BaseModel):
     flow_curve: list[FlowPoint] = Field(description="eta_T +- ci95 against Ma, ordered by Ma then near_field")
 
 
+class ObservableInfo(BaseModel):
+    """One record of the observable registry (ersim.observables)."""
+
+    name: str = Field(description="key in results files, summaries and responses")
+    group: Group = Field(description="viscosity, normal_stress, energy, integration, fabric or clusters")
+    unit: str = Field(description="unit in a sheared run, as the results files write it (attribute ersim_unit)")
+    unit_field_only: str = Field(description="unit in a field-only run (shear = false): differs for times only")
+    symbol: str = Field(description="Unicode symbol, e.g. η_T")
+    tex: str = Field(description="matplotlib mathtext of the symbol, without dollar signs")
+    label: str = Field(description="a few words, e.g. total viscosity")
+    description: str = Field(description="one sentence, with the paper's equation where it has one")
+    recorded: bool = Field(description="a time series of every results file (GET /jobs/{id}/observables)")
+    summary: bool = Field(description="time-averaged by GET /jobs/{id}/rheology and ersim summary")
+    paper_table: PaperTable | None = Field(description="the paper's table that prints it")
+    paper_figure: PaperFigure | None = Field(
+        description="the sweep figure that draws it against Ma beside the paper's values"
+    )
+
+
+class ObservableRegistry(BaseModel):
+    observables: list[ObservableInfo] = Field(
+        description="every observable, in the order of results files and responses; frame averages of the "
+        "microstructure (groups fabric and clusters) are not recorded but computed by GET /jobs/{id}/structure"
+    )
+
+
 class WorkersHealth(BaseModel):
     alive: int
     expected: int
@@ -207,6 +223,28 @@ def finite_or_none(value: float) -> float | None:
     """JSON has no NaN or infinity: map them to null."""
     value = float(value)
     return value if math.isfinite(value) else None
+
+
+def observable_info(observable: Observable) -> ObservableInfo:
+    """The public view of a registry record."""
+    return ObservableInfo(
+        name=observable.name,
+        group=observable.group,
+        unit=observable.unit_in(True),
+        unit_field_only=observable.unit_in(False),
+        symbol=observable.symbol,
+        tex=observable.tex,
+        label=observable.label,
+        description=observable.description,
+        recorded=observable.recorded,
+        summary=observable.summary,
+        paper_table=observable.paper_table,
+        paper_figure=observable.paper_figure,
+    )
+
+
+def observable_registry() -> ObservableRegistry:
+    return ObservableRegistry(observables=[observable_info(o) for o in OBSERVABLES])
 
 
 def job_public(job: Job, base_url: str = "") -> JobPublic:

@@ -17,7 +17,8 @@ import numpy as np
 from ersim import electro, hydro
 from ersim.config import SimulationConfig
 from ersim.geometry import minimum_gap, monolayer_cell, sheared_lattice
-from ersim.rheology import RHEOLOGY_NAMES, monolayer_rheology
+from ersim.observables import RHEOLOGY_NAMES
+from ersim.rheology import monolayer_rheology
 
 #: Direction of the applied field (physics.md: E along y, orthogonal to the flow).
 FIELD_DIRECTION = (0.0, 1.0, 0.0)

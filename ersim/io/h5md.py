@@ -19,7 +19,8 @@ observable by frame number) needs that cadence.
 Units are reduced (physics.md, "Units"): lengths in sphere radii a, time in 1/gamma_dot (field-only runs:
 1/gamma_dot at the configured Ma, the paper's Fig. 4 convention), viscosities relative to eta, normal stress differences in
 eta gamma_dot, energy per particle in 4 pi eps a^3 beta E^2 (as ersim.dynamics.model defines it). Each
-dataset states its unit in the attribute ``ersim_unit``. The H5MD attribute ``unit`` is left out on
+dataset states its unit in the attribute ``ersim_unit``, an observable's from its record in the registry
+:mod:`ersim.observables`. The H5MD attribute ``unit`` is left out on
 purpose: MDAnalysis raises on unit strings it does not know, and "a" is not one of them; open the file
 with ``MDAnalysis.coordinates.H5MD.H5MDReader(path, convert_units=False)``.
 
@@ -62,27 +63,13 @@ import numpy as np
 from ersim import __version__
 from ersim.config import SimulationConfig
 from ersim.geometry.lattice import validate_lattice, validate_positions
+from ersim.observables import BY_NAME, LENGTH_UNIT, RECORDED_NAMES, time_unit
 
 FORMAT_NAME = "ersim-h5md"
 FORMAT_VERSION = 1
 
-#: Names of the scalar observables a run may record (physics.md, "Rheology of the monolayer").
-OBSERVABLE_NAMES: tuple[str, ...] = (
-    "eta_T",
-    "eta_H",
-    "eta_SP",
-    "eta_xF",
-    "eta_ER",
-    "chi_T",
-    "chi_H",
-    "chi_ER",
-    "chi_SP",
-    "chi_xF",
-    "energy",
-    "min_gap",
-    "dt",
-    "contact_pushes",
-)
+#: Names of the scalar observables a run records, in file order (the registry, ersim.observables).
+OBSERVABLE_NAMES: tuple[str, ...] = RECORDED_NAMES
 
 _POSITION = "particles/all/position"
 _EDGES = "particles/all/box/edges"
@@ -94,24 +81,6 @@ _SLOT_CHUNK = 1 << 16
 
 class NotAnErsimFileError(ValueError):
     """The file exists but is not an HDF5 results file written by ersim."""
-
-
-def _time_unit(shear: bool) -> str:
-    return "1/gamma_dot" if shear else "1/gamma_dot at the run's Ma, i.e. Ma^-1 eta/(2 eps (beta E)^2)"
-
-
-def _observable_unit(name: str, shear: bool) -> str:
-    if name.startswith("eta_"):
-        return "eta (relative viscosity)"
-    if name.startswith("chi_"):
-        return "eta gamma_dot"
-    if name == "energy":
-        return "4 pi eps a^3 beta E^2 per particle"
-    if name == "min_gap":
-        return "a"
-    if name == "contact_pushes":
-        return "pair pushes of the contact projection since the previous frame (a count)"
-    return _time_unit(shear)
 
 
 def _create_series(
@@ -153,16 +122,18 @@ def _create_layout(
     creator.attrs["version"] = __version__
     f.create_group("parameters").attrs["ersim_config"] = config_json
 
-    time_unit = _time_unit(shear)
+    series_time_unit = time_unit(shear)
     frame_chunk = max(1, _FRAME_CHUNK_BYTES // (24 * n_particles))
-    _create_series(f.create_group(_POSITION), (n_particles, 3), frame_chunk, time_unit, "a")
+    _create_series(f.create_group(_POSITION), (n_particles, 3), frame_chunk, series_time_unit, LENGTH_UNIT)
     box = f["particles/all"].create_group("box")
     box.attrs["dimension"] = np.int32(3)
     box.attrs["boundary"] = np.array([b"periodic"] * 3, dtype="S8")
-    _create_series(box.create_group("edges"), (3, 3), _SERIES_CHUNK, time_unit, "a")
+    _create_series(box.create_group("edges"), (3, 3), _SERIES_CHUNK, series_time_unit, LENGTH_UNIT)
     observables = f.create_group("observables")
     for name in observable_names:
-        _create_series(observables.create_group(name), (), _SERIES_CHUNK, time_unit, _observable_unit(name, shear))
+        _create_series(
+            observables.create_group(name), (), _SERIES_CHUNK, series_time_unit, BY_NAME[name].unit_in(shear)
+        )
 
     ckpt = f.create_group(_CHECKPOINT)
     for k in (0, 1):

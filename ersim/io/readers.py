@@ -25,26 +25,11 @@ from ersim.io.h5md import (
     series_groups,
     series_length,
 )
+from ersim.observables import SUMMARY_NAMES
 from ersim.rheology.averages import block_average, default_transient
 
 _POSITION = "particles/all/position"
 _EDGES = "particles/all/box/edges"
-
-#: Observables summarised by :func:`rheology_summary` (and ``ersim summary``), in table order.
-SUMMARY_NAMES: tuple[str, ...] = (
-    "eta_T",
-    "eta_H",
-    "eta_SP",
-    "eta_xF",
-    "eta_ER",
-    "chi_T",
-    "chi_H",
-    "chi_ER",
-    "chi_SP",
-    "chi_xF",
-    "energy",
-)
-
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 

@@ -1,8 +1,8 @@
 """Rheology of the sheared monolayer (paper Eqs. 35-40) and time averages with confidence limits."""
 
+from ersim.observables import RHEOLOGY_NAMES
 from ersim.rheology.averages import BlockAverage, block_average, blocking_levels, default_transient
 from ersim.rheology.stress import (
-    RHEOLOGY_NAMES,
     electrostatic_prefactor,
     monolayer_rheology,
     pairwise_virial,

@@ -37,13 +37,10 @@ import math
 import numpy as np
 
 from ersim.geometry import PairList, pairs_within
+from ersim.observables import FABRIC_NAMES, STRUCTURE_NAMES
 
 #: Default surface gap below which a pair counts as near contact [a].
 CONTACT_GAP = 0.1
-
-FABRIC_NAMES = ("coordination", "fabric_xx", "fabric_yy", "fabric_xy", "compressional_fraction", "log10_gap")
-CLUSTER_NAMES = ("clusters", "largest_cluster", "spanning", "network")
-STRUCTURE_NAMES = FABRIC_NAMES + CLUSTER_NAMES
 
 
 def _check_contact_gap(contact_gap) -> None:

@@ -40,9 +40,6 @@ import numbers
 
 import numpy as np
 
-#: Keys of :func:`monolayer_rheology`'s result (the rheology observables of ersim.io).
-RHEOLOGY_NAMES = ("eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER", "chi_T", "chi_H", "chi_ER", "chi_SP", "chi_xF")
-
 
 def _validate_stresslets(stresslets, name: str) -> np.ndarray:
     arr = np.asarray(stresslets, dtype=np.float64)
@@ -104,7 +101,7 @@ def monolayer_rheology(
         mason: Ma > 0, or math.inf / "inf" for no field (electrostatic virial term vanishes).
     Returns:
         {"eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER" [eta], "chi_T", "chi_H", "chi_ER", "chi_SP",
-        "chi_xF" [eta gamma_dot]}.
+        "chi_xF" [eta gamma_dot]}: the ``RHEOLOGY_NAMES`` of :mod:`ersim.observables`.
     """
     s_h = _validate_stresslets(stresslets_hydrodynamic, "stresslets_hydrodynamic")
     s_p = _validate_stresslets(stresslets_interparticle, "stresslets_interparticle")

@@ -11,13 +11,11 @@ from fastapi.responses import FileResponse
 from pydantic import ValidationError
 
 from ersim.config import SimulationConfig
+from ersim.observables import RECORDED_NAMES, STRUCTURE_NAMES, SUMMARY_NAMES
 from server import results
 from server.deps import get_settings, get_store
 from server.errors import PROBLEM_JSON, ApiError, unprocessable, validation_errors
 from server.schemas import (
-    OBSERVABLE_NAMES,
-    RHEOLOGY_NAMES,
-    STRUCTURE_VALUE_NAMES,
     Estimate,
     Frame,
     JobCreate,
@@ -205,7 +203,7 @@ def get_rheology(
     values = {
         name: Estimate(mean=finite_or_none(item["mean"]), ci95=finite_or_none(item["ci95"]))
         for name, item in summary["values"].items()
-        if name in RHEOLOGY_NAMES
+        if name in SUMMARY_NAMES
     }
     return RheologyOut(
         job_id=job.id,
@@ -250,7 +248,7 @@ def get_structure(
         provisional=job.status != JobStatus.completed.value,
         window=StructureWindow(start=structure["transient"], n_frames=int(structure["frames"])),
         contact_gap=contact_gap,
-        values={name: finite_or_none(structure[name]) for name in STRUCTURE_VALUE_NAMES},
+        values={name: finite_or_none(structure[name]) for name in STRUCTURE_NAMES},
     )
 
 
@@ -283,15 +281,15 @@ def get_observables(
     stop: TimeQuery = None,
     stride: StrideQuery = 1,
 ):
-    wanted = [name.strip() for name in names.split(",") if name.strip()] if names else list(OBSERVABLE_NAMES)
-    unknown = [name for name in wanted if name not in OBSERVABLE_NAMES]
+    wanted = [name.strip() for name in names.split(",") if name.strip()] if names else list(RECORDED_NAMES)
+    unknown = [name for name in wanted if name not in RECORDED_NAMES]
     if unknown or not wanted:
         raise unprocessable(
             [
                 {
                     "field": "query.names",
                     "loc": ["query", "names"],
-                    "msg": f"unknown observable(s) {unknown}; known: {', '.join(OBSERVABLE_NAMES)}",
+                    "msg": f"unknown observable(s) {unknown}; known: {', '.join(RECORDED_NAMES)}",
                     "type": "value_error",
                 }
             ]

@@ -14,6 +14,7 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, Path, Query, Response
 
+from ersim.observables import FLOW_CURVE_NAMES, NORMAL_STRESS_FIGURE_NAMES
 from server import results
 from server.errors import ApiError, unprocessable
 from server.routes.jobs import MAX_ID, JobId, SettingsDep, StoreDep, load_job, problem_responses
@@ -27,7 +28,7 @@ MEDIA_TYPES = {"png": "image/png", "svg": "image/svg+xml"}
 #: Pixels per inch of PNG output: a figure of w x h inches is 100 w x 100 h pixels.
 DPI = 100
 #: Paper values overlaid on a sweep's figures: Table II viscosities, Table IV normal stresses.
-PAPER_NAMES = {"flow_curve": ("eta_T", "eta_H", "eta_SP", "eta_xF"), "normal_stress": ("chi_T", "chi_H", "chi_ER")}
+PAPER_NAMES = {"flow_curve": FLOW_CURVE_NAMES, "normal_stress": NORMAL_STRESS_FIGURE_NAMES}
 
 Format = Literal["png", "svg"]
 WidthQuery = Annotated[

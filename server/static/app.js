@@ -364,12 +364,14 @@ class JobsView extends View {
 
 // ---------------------------------------------------------------- one job
 
-const RHEOLOGY_LABELS = {
-  eta_T: "η_T total viscosity", eta_H: "η_H hydrodynamic", eta_SP: "η_SP particle stresslet",
-  eta_xF: "η_xF interparticle force", eta_ER: "η_ER electrorheological", chi_T: "χ_T normal stress difference",
-  chi_H: "χ_H hydrodynamic", chi_ER: "χ_ER electrorheological", chi_SP: "χ_SP particle stresslet",
-  chi_xF: "χ_xF interparticle force", energy: "W/N electrostatic energy",
-};
+// "symbol label" of each observable, from the server's registry (GET /observables), fetched once.
+let observableLabels = null;
+function labels() {
+  observableLabels ??= api("/observables")
+    .then((registry) => Object.fromEntries(registry.observables.map((o) => [o.name, `${o.symbol} ${o.label}`])))
+    .catch((error) => { observableLabels = null; throw error; });
+  return observableLabels;
+}
 
 class JobView extends View {
   constructor(main, id) {
@@ -447,9 +449,9 @@ class JobView extends View {
   }
 
   async loadRheology(job) {
-    const data = await api(`/jobs/${this.id}/rheology`);
+    const [data, label] = await Promise.all([api(`/jobs/${this.id}/rheology`), labels()]);
     const rows = Object.entries(data.values).map(([name, estimate]) => h("tr", { "data-name": name },
-      h("th", { scope: "row" }, RHEOLOGY_LABELS[name] || name),
+      h("th", { scope: "row" }, label[name] || name),
       h("td", { class: "num" }, fmt(estimate.mean)),
       h("td", { class: "num" }, estimate.ci95 === null ? "–" : `± ${fmt(estimate.ci95, 2)}`)));
     const window = data.window;
