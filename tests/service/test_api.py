@@ -285,6 +285,53 @@ def test_every_bad_field_is_named(http):
     }
 
 
+def test_observables_endpoint_serves_the_registry(http):
+    from ersim.observables import OBSERVABLES
+
+    body = http.get("/observables").json()
+    served = body["observables"]
+    assert [o["name"] for o in served] == [o.name for o in OBSERVABLES]
+    by_name = {o["name"]: o for o in served}
+    assert by_name["eta_T"] == {
+        "name": "eta_T",
+        "group": "viscosity",
+        "unit": "eta (relative viscosity)",
+        "unit_field_only": "eta (relative viscosity)",
+        "symbol": "η_T",
+        "tex": r"\eta_T",
+        "label": "total viscosity",
+        "description": "total relative viscosity eta_H + eta_ER (paper Eq. 35)",
+        "recorded": True,
+        "summary": True,
+        "paper_table": "II",
+        "paper_figure": "flow_curve",
+    }
+    assert (by_name["dt"]["unit"], by_name["dt"]["unit_field_only"]) == (
+        "1/gamma_dot",
+        "1/gamma_dot at the run's Ma, i.e. Ma^-1 eta/(2 eps (beta E)^2)",
+    )
+    assert [o["name"] for o in served if o["recorded"]] == list(io.OBSERVABLE_NAMES)
+    assert [o["name"] for o in served if o["summary"]] == list(io.SUMMARY_NAMES)
+
+
+def test_observables_names_accept_exactly_the_recorded_registry_names(http):
+    from ersim.observables import OBSERVABLES, RECORDED_NAMES
+
+    job = http.post("/jobs", json={**SMALL, "seed": 21}).json()["id"]
+    wait_status(http, job, {"completed"})
+    for observable in OBSERVABLES:
+        response = http.get(f"/jobs/{job}/observables", params={"names": observable.name, "stride": 10})
+        if observable.recorded:
+            assert response.status_code == 200 and list(response.json()["series"]) == [observable.name]
+        else:  # a frame average of the microstructure: GET /structure, not a time series
+            assert response.status_code == 422, observable.name
+            assert response.json()["errors"][0]["field"] == "query.names"
+    everything = http.get(f"/jobs/{job}/observables", params={"stride": 10}).json()["series"]
+    assert list(everything) == list(RECORDED_NAMES)
+    unknown = http.get(f"/jobs/{job}/observables", params={"names": "eta_T,viscosity"})
+    assert unknown.status_code == 422 and f"known: {', '.join(RECORDED_NAMES)}" in unknown.json()["errors"][0]["msg"]
+
+
 def test_healthz_reports_database_and_workers(http):
     body = http.get("/healthz").json()
     assert body == {"status": "ok", "database": "ok", "workers": {"alive": 2, "expected": 2}}

@@ -82,6 +82,9 @@ def test_submit_watch_and_inspect_a_job(page, live, artifacts):
     page.wait_for_selector("#rheology-table tr[data-name='eta_T']")
     eta_t = page.text_content("#rheology-table tr[data-name='eta_T'] td.num")
     assert float(eta_t) > 1.0  # a suspension is more viscous than the fluid
+    quantities = page.eval_on_selector_all("#rheology-table tbody th", "cells => cells.map(c => c.textContent)")
+    assert quantities[:2] == ["η_T total viscosity", "η_H hydrodynamic"]  # symbol and label from GET /observables
+    assert quantities[-1] == "W/N electrostatic energy" and len(quantities) == 11
     assert page.text_content("#frame-label").startswith("frame 6 of 6")  # frames at t = 0, 0.02, ..., 0.1
 
     last = page.evaluate("document.querySelector('#snapshot-canvas').toDataURL()")
