@@ -18,8 +18,9 @@ and ``fabric`` and ``clusters``: frame averages of the near-contact microstructu
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, get_args
 
 #: Unit of lengths and positions.
 LENGTH_UNIT = "a"
@@ -32,7 +33,7 @@ Group = Literal["viscosity", "normal_stress", "energy", "integration", "fabric",
 PaperTable = Literal["II", "IV"]
 PaperFigure = Literal["flow_curve", "normal_stress"]
 #: The groups in registry order.
-GROUPS: tuple[Group, ...] = ("viscosity", "normal_stress", "energy", "integration", "fabric", "clusters")
+GROUPS: tuple[Group, ...] = get_args(Group)
 
 _VISCOSITY_UNIT = "eta (relative viscosity)"
 _NORMAL_STRESS_UNIT = "eta gamma_dot"
@@ -202,7 +203,7 @@ OBSERVABLES: tuple[Observable, ...] = (
 BY_NAME: dict[str, Observable] = {o.name: o for o in OBSERVABLES}
 
 
-def _names(keep) -> tuple[str, ...]:
+def _names(keep: Callable[[Observable], bool]) -> tuple[str, ...]:
     return tuple(o.name for o in OBSERVABLES if keep(o))
 
 

@@ -9,7 +9,16 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from ersim.config import SimulationConfig
-from ersim.observables import OBSERVABLES, STRUCTURE_NAMES, Group, Observable, PaperFigure, PaperTable
+from ersim.observables import (
+    GROUPS,
+    OBSERVABLES,
+    STRUCTURE_NAMES,
+    SUMMARY_NAMES,
+    Group,
+    Observable,
+    PaperFigure,
+    PaperTable,
+)
 from server.store.models import Job, JobStatus, Sweep
 
 
@@ -75,7 +84,9 @@ class RheologyOut(BaseModel):
     status: JobStatus
     provisional: bool = Field(description="true until the job has completed")
     window: Window
-    values: dict[str, Estimate]
+    values: dict[str, Estimate] = Field(
+        description=f"of {', '.join(SUMMARY_NAMES)}: those with two or more finite samples in the window"
+    )
 
 
 class StructureWindow(BaseModel):
@@ -159,7 +170,7 @@ class ObservableInfo(BaseModel):
     """One record of the observable registry (ersim.observables)."""
 
     name: str = Field(description="key in results files, summaries and responses")
-    group: Group = Field(description="viscosity, normal_stress, energy, integration, fabric or clusters")
+    group: Group = Field(description=f"one of {', '.join(GROUPS)}")
     unit: str = Field(description="unit in a sheared run, as the results files write it (attribute ersim_unit)")
     unit_field_only: str = Field(description="unit in a field-only run (shear = false): differs for times only")
     symbol: str = Field(description="Unicode symbol, e.g. η_T")
