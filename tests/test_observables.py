@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from ersim import observables as reg
+from ersim.analysis import rheology_summary
 from ersim.config import SimulationConfig
 from ersim.geometry import random_monolayer, sheared_lattice
-from ersim.io import rheology_summary
-from ersim.reproduce import paper_cases
+from ersim.paper import paper_cases
 from ersim.rheology import monolayer_rheology
 from ersim.rheology.microstructure import contact_clusters, contact_fabric
 from ersim.simulation import run_simulation

@@ -26,10 +26,13 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from ersim.analysis import rheology_summary
+from ersim.cli.reproduce.runs import check_reusable
+from ersim.cli.reproduce.tables import format_mean_ci
 from ersim.config import SimulationConfig
 from ersim.dynamics.integrator import IntegratorSettings
+from ersim.io import read_progress
 from ersim.observables import PAPER_TABLE_NAMES
-from ersim.reproduce import check_reusable, format_mean_ci
 
 
 @dataclass(frozen=True)
@@ -132,8 +135,6 @@ def study_rows(
 ) -> list[dict]:
     """One row per variant: the averages (mean, ci95) over t >= transient (None: min(1, 0.1 T)) of
     PAPER_TABLE_NAMES, tau, steps and wall time."""
-    from ersim.io import read_progress, rheology_summary
-
     rows = []
     for v in variants:
         path = outdir / v.filename
