@@ -20,7 +20,8 @@ from ersim.dynamics.integrator import IntegratorSettings, IntegratorState, Shear
 from ersim.dynamics.model import MonolayerModel
 from ersim.geometry import check_no_overlap, minimum_gap, random_monolayer, wrap_positions
 from ersim.io import RunWriter, read_config
-from ersim.rheology import RHEOLOGY_NAMES, monolayer_rheology
+from ersim.observables import RHEOLOGY_NAMES
+from ersim.rheology import monolayer_rheology
 
 #: The chained start of the paper (Fig. 4(b)): a field-only run from the random start to t = 0.2 at
 #: Ma = 1e-3 (time in 1/gamma_dot at that Ma), used as the initial configuration at small Ma.

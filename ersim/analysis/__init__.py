@@ -6,11 +6,10 @@ and the service report the same numbers. The figures of a run or a sweep are in
 """
 
 from ersim.analysis.ensembles import ensemble_averages
-from ersim.analysis.rheology import SUMMARY_NAMES, rheology_summary, time_averages
+from ersim.analysis.rheology import rheology_summary, time_averages
 from ersim.analysis.structure import structure_averages
 
 __all__ = [
-    "SUMMARY_NAMES",
     "ensemble_averages",
     "rheology_summary",
     "structure_averages",

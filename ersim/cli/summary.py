@@ -14,9 +14,10 @@ import json
 import math
 import sys
 
-from ersim.analysis import SUMMARY_NAMES, structure_averages, time_averages
+from ersim.analysis import structure_averages, time_averages
 from ersim.io import NotAnErsimFileError, read_config
-from ersim.rheology.microstructure import CONTACT_GAP, STRUCTURE_NAMES
+from ersim.observables import STRUCTURE_NAMES, SUMMARY_NAMES
+from ersim.rheology.microstructure import CONTACT_GAP
 
 
 class _Parser(argparse.ArgumentParser):

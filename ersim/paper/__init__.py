@@ -4,13 +4,11 @@ Used by ``ersim reproduce`` to rerun the cases and by the service to overlay the
 sweep's figures; the numbers themselves ship as CSV files in :mod:`ersim.data`.
 """
 
-from ersim.paper.cases import NORMAL_STRESSES, VISCOSITIES, PaperCase, cases_by_name, paper_cases, select_cases
+from ersim.paper.cases import PaperCase, cases_by_name, paper_cases, select_cases
 from ersim.paper.matching import cell_name, paper_points
 from ersim.paper.tables import read_table
 
 __all__ = [
-    "NORMAL_STRESSES",
-    "VISCOSITIES",
     "PaperCase",
     "cases_by_name",
     "cell_name",

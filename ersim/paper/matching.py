@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import math
 
+from ersim.observables import FLOW_CURVE_NAMES
 from ersim.paper.cases import paper_cases
-
-#: Viscosities of Table II drawn against a flow curve.
-FLOW_CURVE_NAMES = ("eta_T", "eta_H", "eta_SP", "eta_xF")
 
 
 def cell_name(cell_aspect: float) -> str | None:

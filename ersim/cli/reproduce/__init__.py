@@ -21,7 +21,8 @@ from pathlib import Path
 from ersim.analysis import ensemble_averages
 from ersim.cli.reproduce.runs import case_paths, run_cases
 from ersim.cli.reproduce.tables import comparison_rows, print_per_seed, print_table
-from ersim.paper import NORMAL_STRESSES, VISCOSITIES, PaperCase, cases_by_name, select_cases
+from ersim.observables import TABLE2_NAMES, TABLE4_NAMES
+from ersim.paper import PaperCase, cases_by_name, select_cases
 
 
 def main(argv: list[str]) -> int:
@@ -86,7 +87,7 @@ def main(argv: list[str]) -> int:
     except ValueError as exc:
         print(f"ersim reproduce: {exc}", file=sys.stderr)
         return 2
-    names = VISCOSITIES if args.target == "table2" else NORMAL_STRESSES
+    names = TABLE2_NAMES if args.target == "table2" else TABLE4_NAMES
     paths = {case.name: case_paths(outdir, case, seeds) for case in cases}
     averages = {case.name: ensemble_averages(paths[case.name], args.transient) for case in cases}
     rows = comparison_rows(cases, averages, names)
