@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .lattice import fractional, pairs_within
+from ersim.config import SimulationConfig
+
+from .lattice import check_no_overlap, fractional, monolayer_cell, pairs_within, sheared_lattice
+
+#: Densest monolayer a random start (:func:`random_monolayer`, a 0.05 a gap) places reliably: random sequential
+#: addition jams near phi_A = 0.55, and at 0.5 some seeds already fail after 200 000 trials.
+RANDOM_START_MAX_AREA_FRACTION = 0.45
 
 
 def random_monolayer(
@@ -45,3 +51,35 @@ def random_monolayer(
             continue
         placed = candidate
     return placed
+
+
+def start_problems(config: SimulationConfig) -> dict[str, str]:
+    """Why the run of ``config`` would fail at its start, by field (empty when it can start): a random start
+    above RANDOM_START_MAX_AREA_FRACTION, or ``initial_positions`` off the plane z = 0, outside the primary
+    cell [0, L_x) x [0, L_y) or overlapping (periodic images included).
+
+    Not part of the config's validation, so that stored configs of earlier runs stay readable.
+    """
+    if config.initial_positions is None:
+        if config.area_fraction > RANDOM_START_MAX_AREA_FRACTION:
+            return {
+                "area_fraction": f"a random start reaches area_fraction <= {RANDOM_START_MAX_AREA_FRACTION} "
+                f"(random sequential addition jams near 0.55); got {config.area_fraction}: "
+                "give initial_positions for denser monolayers"
+            }
+        return {}
+    lx, ly = monolayer_cell(config.n_particles, config.area_fraction, config.cell_aspect)
+    positions = np.asarray(config.initial_positions, dtype=np.float64)
+    x, y, z = positions.T
+    outside = np.flatnonzero((x < 0.0) | (x >= lx) | (y < 0.0) | (y >= ly) | (z != 0.0))
+    if outside.size:
+        return {
+            "initial_positions": f"rows {outside[:10].tolist()} lie outside the cell: centres need "
+            f"0 <= x < {lx:.6g}, 0 <= y < {ly:.6g} (L_x, L_y of n_particles, area_fraction, cell_aspect) "
+            "and z = 0 (the monolayer plane)"
+        }
+    try:
+        check_no_overlap(positions, sheared_lattice(lx, ly, config.sheet_spacing))
+    except ValueError as exc:
+        return {"initial_positions": f"{exc} (centre distances must be >= 2 a)"}
+    return {}

@@ -531,9 +531,13 @@ class RunWriter:
         self._last_flush = time_module.monotonic()
 
     def close(self) -> None:
-        """Flush and close the file (idempotent)."""
-        if self._file.id.valid:
+        """Flush and close the file (idempotent); the file is closed even when the flush fails (a full disk),
+        and the flush's error is raised."""
+        if not self._file.id.valid:
+            return
+        try:
             self.flush()
+        finally:
             self._file.close()
 
     def __enter__(self) -> RunWriter:
@@ -541,6 +545,12 @@ class RunWriter:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def closed_copy(path, dest) -> None:
+    """Write to the new file ``dest`` the results file ``path`` as of its last checkpoint, closed: a file
+    that a writer left open when it died (HDF5 refuses to open it without SWMR) becomes a plain HDF5 file."""
+    _copy_to_checkpoint(Path(path), Path(dest))
 
 
 def _rebuild_after_crash(path: Path) -> None:

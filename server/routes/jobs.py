@@ -2,21 +2,29 @@
 
 from __future__ import annotations
 
-import json
+import re
+import shutil
+import tempfile
+from pathlib import Path as FilePath
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse
-from pydantic import ValidationError
+from pydantic import BeforeValidator, ValidationError
+from starlette.background import BackgroundTask
 
 from ersim.analysis import rheology_summary, structure_averages
 from ersim.config import SimulationConfig
-from ersim.io import read_observables, read_trajectory
+from ersim.geometry import start_problems
+from ersim.io import read_observables, read_progress, read_trajectory
+from ersim.io.h5md import closed_copy
+from ersim.io.readers import file_state
 from ersim.observables import RECORDED_NAMES, STRUCTURE_NAMES, SUMMARY_NAMES
 from server import results
 from server.deps import get_settings, get_store
 from server.errors import PROBLEM_JSON, ApiError, unprocessable, validation_errors
+from server.guard import parse_json
 from server.schemas import (
     Estimate,
     Frame,
@@ -49,11 +57,18 @@ def problem_responses(*codes: int) -> dict:
     return {code: {"model": Problem, "content": {PROBLEM_JSON: {}}} for code in codes}
 
 
+def decimal_digits(value):
+    """Ids in paths and cursors are plain decimal digits (not ``+1``, ``1_0`` or `` 1``)."""
+    if isinstance(value, str) and not re.fullmatch(r"[0-9]+", value):
+        raise ValueError("must be a positive whole number written in decimal digits only")
+    return value
+
+
 StoreDep = Annotated[JobStore, Depends(get_store)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 TimeQuery = Annotated[float | None, Query(ge=-1e12, le=1e12, description="simulated time")]
 StrideQuery = Annotated[int, Query(ge=1, le=MAX_STRIDE, description="keep every stride-th sample")]
-JobId = Annotated[int, Path(ge=1, le=MAX_ID, description="job id")]
+JobId = Annotated[int, BeforeValidator(decimal_digits), Path(ge=1, le=MAX_ID, description="job id")]
 
 
 def load_job(store: JobStore, job_id: int) -> Job:
@@ -63,12 +78,26 @@ def load_job(store: JobStore, job_id: int) -> Job:
         raise ApiError(404, str(exc)) from exc
 
 
+def config_problems(config: SimulationConfig, settings: Settings, prefix: tuple[str, ...]) -> list[dict]:
+    """Errors of a valid config this server would accept only to fail later: the frame cap
+    (``ERSIM_MAX_FRAMES``) and a start that cannot be made (ersim.geometry.start_problems)."""
+    problems = {}
+    if config.n_frames > settings.max_frames:
+        problems["output_interval"] = (
+            f"{config.n_frames} frames (duration / output_interval + 1) exceed the limit of {settings.max_frames} "
+            "(ERSIM_MAX_FRAMES); use a larger output_interval"
+        )
+    else:
+        problems.update(start_problems(config))
+    return [
+        {"field": ".".join([*prefix, name]), "loc": [*prefix, name], "msg": message, "type": "value_error"}
+        for name, message in problems.items()
+    ]
+
+
 def _parse_submission(raw: bytes, settings: Settings) -> JobCreate:
     """A JobCreate from a body that is either ``{"config": ..., ...}`` or a bare SimulationConfig."""
-    try:
-        body = json.loads(raw)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ApiError(400, f"request body is not valid JSON: {exc}") from exc
+    body = parse_json(raw)
     if not isinstance(body, dict):
         raise unprocessable([{"field": "body", "loc": ["body"], "msg": "expected a JSON object", "type": "dict_type"}])
     try:
@@ -78,6 +107,9 @@ def _parse_submission(raw: bytes, settings: Settings) -> JobCreate:
             submission = JobCreate(config=SimulationConfig.model_validate(body))
     except ValidationError as exc:
         raise unprocessable(validation_errors(exc.errors(include_url=False, include_context=False), ("body",))) from exc
+    problems = config_problems(submission.config, settings, ("body", "config") if "config" in body else ("body",))
+    if problems:
+        raise unprocessable(problems)
     if submission.max_attempts is None:
         submission = submission.model_copy(update={"max_attempts": settings.max_attempts})
     return submission
@@ -118,7 +150,7 @@ SUBMIT_BODY = {
     openapi_extra=SUBMIT_BODY,
     responses={
         200: {"model": JobPublic, "description": "existing job of this Idempotency-Key"},
-        **problem_responses(400, 409, 422),
+        **problem_responses(400, 409, 413, 415, 422),
     },
     summary="Queue a simulation (body: a SimulationConfig, or {config, priority, name, max_attempts})",
 )
@@ -127,9 +159,9 @@ async def submit_job(
     response: Response,
     store: StoreDep,
     settings: SettingsDep,
-    idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
+    idempotency_key: Annotated[str | None, Header(min_length=1, max_length=200)] = None,
 ):
-    submission = _parse_submission(await request.body(), settings)
+    submission = await run_in_threadpool(_parse_submission, await request.body(), settings)
     try:
         job, created = await run_in_threadpool(
             store.submit,
@@ -152,7 +184,11 @@ def list_jobs(
     settings: SettingsDep,
     status: Annotated[list[JobStatus] | None, Query(description="repeat to allow several")] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 50,
-    cursor: Annotated[int | None, Query(ge=1, le=MAX_ID, description="next_cursor of the previous page")] = None,
+    cursor: Annotated[
+        int | None,
+        BeforeValidator(decimal_digits),
+        Query(ge=1, le=MAX_ID, description="next_cursor of the previous page"),
+    ] = None,
 ):
     limit = min(limit, settings.max_page_size)
     jobs = store.list([s.value for s in status] if status else None, limit=limit + 1, before_id=cursor)
@@ -190,9 +226,10 @@ def cancel_job(job_id: JobId, store: StoreDep):
 @router.get(
     "/{job_id}/rheology",
     response_model=RheologyOut,
-    responses=problem_responses(404, 409, 503),
+    responses=problem_responses(404, 409, 410, 503),
     summary="Time-averaged viscosities, normal stress differences and energy with 95% CI",
 )
+@results.time_bounded
 def get_rheology(
     job_id: JobId,
     store: StoreDep,
@@ -224,9 +261,10 @@ def get_rheology(
 @router.get(
     "/{job_id}/structure",
     response_model=StructureOut,
-    responses=problem_responses(404, 409, 422, 503),
+    responses=problem_responses(404, 409, 410, 422, 503),
     summary="Near-contact microstructure averaged over the frames: coordination, fabric, clusters, percolation",
 )
+@results.time_bounded
 def get_structure(
     job_id: JobId,
     store: StoreDep,
@@ -265,9 +303,10 @@ def _check_window(start: float | None, stop: float | None) -> None:
 @router.get(
     "/{job_id}/observables",
     response_model=ObservablesOut,
-    responses=problem_responses(404, 409, 422, 503),
+    responses=problem_responses(404, 409, 410, 422, 503),
     summary="Time series of observables in [start, stop)",
 )
+@results.time_bounded
 def get_observables(
     job_id: JobId,
     store: StoreDep,
@@ -322,9 +361,10 @@ def get_observables(
 @router.get(
     "/{job_id}/trajectory",
     response_model=TrajectoryOut,
-    responses=problem_responses(404, 409, 422, 503),
+    responses=problem_responses(404, 409, 410, 422, 503),
     summary="Frames (time, box, positions) in [start, stop); beyond max_frames, evenly subsampled",
 )
+@results.time_bounded
 def get_trajectory(
     job_id: JobId,
     store: StoreDep,
@@ -356,10 +396,11 @@ def get_trajectory(
     response_class=FileResponse,
     responses={
         200: {"content": {"application/x-hdf5": {}}, "description": "the H5MD results file"},
-        **problem_responses(404, 409),
+        **problem_responses(404, 409, 410, 503),
     },
     summary="Download the job's HDF5 (H5MD) file once the job has stopped running",
 )
+@results.time_bounded
 def download_result(job_id: JobId, store: StoreDep, settings: SettingsDep):
     job = load_job(store, job_id)
     if job.status == JobStatus.running.value:
@@ -368,5 +409,19 @@ def download_result(job_id: JobId, store: StoreDep, settings: SettingsDep):
             f"job {job.id} is running; download its file when it has stopped, "
             "or read /observables and /trajectory meanwhile",
         )
-    path = results.existing_file(job, settings.data_dir)
-    return FileResponse(path, media_type="application/x-hdf5", filename=f"job-{job.id}.h5")
+    with results.reading(job, settings.data_dir) as path:
+        read_progress(path)  # every series and the checkpoint: a damaged file is refused, not sent
+        if not file_state(path)["open_for_write"]:
+            return FileResponse(path, media_type="application/x-hdf5", filename=f"job-{job.id}.h5")
+        folder = FilePath(tempfile.mkdtemp(prefix="ersim-download-"))  # its writer died: a closed copy
+        try:
+            closed_copy(path, folder / path.name)
+        except BaseException:
+            shutil.rmtree(folder, ignore_errors=True)
+            raise
+    return FileResponse(
+        folder / path.name,
+        media_type="application/x-hdf5",
+        filename=f"job-{job.id}.h5",
+        background=BackgroundTask(shutil.rmtree, folder, ignore_errors=True),
+    )

@@ -1,6 +1,7 @@
 """Engine construction and every piece of dialect-specific SQL of the job store.
 
-SQLite (default): WAL journal so readers never block the writer, a busy timeout, and transactions begun
+SQLite (default): WAL journal so readers never block the writer, ``synchronous=FULL`` (each commit is on disk
+before it returns), a busy timeout, and transactions begun
 with ``BEGIN IMMEDIATE`` (the write lock is taken at the start, so two claimers serialise instead of
 failing on a lock upgrade); read-only work opts into a plain deferred ``BEGIN``.
 PostgreSQL: the claim's candidate row (and the expired leases a claim settles) are locked with
@@ -12,6 +13,7 @@ in the queue sends ``NOTIFY ersim_jobs`` so idle workers waiting in ``LISTEN`` w
 from __future__ import annotations
 
 import datetime as dt
+import errno
 import sqlite3
 
 from sqlalchemy import (
@@ -58,7 +60,7 @@ def make_engine(url: str) -> Engine:
         dbapi_connection.isolation_level = None  # SQLAlchemy emits BEGIN itself (below)
         cursor = dbapi_connection.cursor()
         cursor.execute("PRAGMA journal_mode=WAL")
-        cursor.execute("PRAGMA synchronous=NORMAL")
+        cursor.execute("PRAGMA synchronous=FULL")  # an accepted job survives power loss (server/README.md)
         cursor.execute("PRAGMA busy_timeout=30000")
         cursor.execute("PRAGMA foreign_keys=ON")
         cursor.close()
@@ -112,6 +114,34 @@ def libpq_conninfo(url: str) -> str:
     return make_url(url).set(drivername="postgresql").render_as_string(hide_password=False)
 
 
+#: SQLSTATEs (PostgreSQL) and SQLite messages of a store that takes no writes, by what is wrong.
+_STORAGE_SQLSTATES = {"53100": "full", "53400": "full", "25006": "read-only"}
+_STORAGE_MESSAGES = {
+    "database or disk is full": "full",
+    "readonly database": "read-only",
+    "no such table": "missing its tables",
+}
+#: errno values of a filesystem that takes no writes.
+_STORAGE_ERRNOS = {errno.ENOSPC: "full", errno.EDQUOT: "full", errno.EROFS: "read-only"}
+
+
+def storage_failure(exc: BaseException) -> str | None:
+    """What is wrong when ``exc`` says the store's storage takes no writes ("full", "read-only", "missing its
+    tables"), a state a retry does not cure; None for any other error."""
+    if isinstance(exc, OSError) and not isinstance(exc, DBAPIError):
+        return _STORAGE_ERRNOS.get(exc.errno)
+    if not isinstance(exc, DBAPIError):
+        return None
+    orig = exc.orig
+    state = getattr(orig, "sqlstate", None) or getattr(orig, "pgcode", None)
+    if state in _STORAGE_SQLSTATES:
+        return _STORAGE_SQLSTATES[state]
+    message = str(orig).lower()
+    return next((what for text, what in _STORAGE_MESSAGES.items() if text in message), None)
+
+
 def is_transient(exc: BaseException) -> bool:
-    """A database error that a retry may cure: unreachable server, dropped connection, lock timeout."""
-    return isinstance(exc, OperationalError) or (isinstance(exc, DBAPIError) and exc.connection_invalidated)
+    """A database error that a retry may cure: unreachable server, dropped connection, lock timeout (not a
+    full, read-only or emptied store: :func:`storage_failure`)."""
+    transient = isinstance(exc, OperationalError) or (isinstance(exc, DBAPIError) and exc.connection_invalidated)
+    return transient and storage_failure(exc) is None

@@ -10,12 +10,29 @@ data directory) through ``tests.support.service``; their workers run ``tests.sup
 
 from __future__ import annotations
 
+import os
+import subprocess
+
 import pytest
 
 from server.store import JobStore, make_engine
 from server.store.migrate import upgrade
 from tests.support import pg
 from tests.support.service import ServerProcess
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 16 MiB tmpfs mounted for the test (root only), so a test can fill it; unmounted afterwards."""
+    if os.geteuid() != 0:
+        pytest.skip("full-disk cases need root to mount a small tmpfs")
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16m", "tmpfs", str(disk)], capture_output=True)
+    if mounted.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs: {mounted.stderr.decode().strip()}")
+    yield disk
+    subprocess.run(["umount", "-l", str(disk)], check=False)
 
 
 @pytest.fixture(scope="session")

@@ -154,6 +154,25 @@ def wait_for(predicate, timeout: float, interval: float = 0.1, what: str = "cond
     raise TimeoutError(f"{what} not reached in {timeout} s")
 
 
+def result_file(results_dir: Path, job_id: int) -> Path:
+    """The results file of job ``job_id`` in ``results_dir`` (its name ends in the store's id)."""
+    (path,) = Path(results_dir).glob(f"job-{job_id:08d}-*.h5")
+    return path
+
+
+def fill_disk(disk: Path) -> Path:
+    """Write zeros into ``disk``/filler until the filesystem has no block left; returns the filler."""
+    filler = Path(disk) / "filler"
+    with open(filler, "ab", buffering=0) as handle:
+        for block in (1 << 16, 1 << 12, 1):
+            try:
+                while True:
+                    handle.write(bytes(block))
+            except OSError:
+                pass
+    return filler
+
+
 def run_log(path: Path) -> list[tuple[str, int, int]]:
     """The toy runner's log of runs: (results file name, worker pid, frame it started from) per line."""
     return [(name, int(pid), int(k)) for name, pid, k in (line.split() for line in path.read_text().splitlines())]
