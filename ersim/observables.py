@@ -5,7 +5,7 @@ A leaf module (it imports nothing from ersim), so every layer reads the same nam
 summaries, the microstructure averages, the figures, the REST schemas and ``GET /observables``, which
 serves this registry to the dashboard.
 
-Units are reduced (physics.md, "Units"): lengths in sphere radii a, time in 1/gamma_dot, viscosities
+Units are reduced (docs/model.md, "Units"): lengths in sphere radii a, time in 1/gamma_dot, viscosities
 relative to the solvent's eta, normal stress differences in eta gamma_dot, energy per particle in
 4 pi eps a^3 beta E^2 (an isolated sphere: -1/2). A field-only run (``shear = false``) has no imposed flow
 and measures time in 1/gamma_dot at its configured Ma (paper Fig. 4): :meth:`Observable.unit_in`.
