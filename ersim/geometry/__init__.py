@@ -1,16 +1,23 @@
-"""Geometry: periodic (sheared) lattices, pair search, validation, initial configurations."""
+"""Geometry: periodic (sheared) lattices, minimum image, lattice points, pair search, validation, initial
+configurations (the numba primitives themselves in ersim.geometry.kernels)."""
 
 from .configurations import random_monolayer
 from .lattice import (
     PairList,
     cell_volume,
     check_no_overlap,
+    check_pair_separations,
     fractional,
+    is_monolayer_lattice,
+    lattice_points,
+    max_wrapped_separation,
     minimum_gap,
+    minimum_image,
     monolayer_cell,
     monolayer_lattice,
     pairs_within,
     perpendicular_widths,
+    positive_half,
     reciprocal_lattice,
     sheared_lattice,
     validate_lattice,
@@ -22,12 +29,18 @@ __all__ = [
     "PairList",
     "cell_volume",
     "check_no_overlap",
+    "check_pair_separations",
     "fractional",
+    "is_monolayer_lattice",
+    "lattice_points",
+    "max_wrapped_separation",
     "minimum_gap",
+    "minimum_image",
     "monolayer_cell",
     "monolayer_lattice",
     "pairs_within",
     "perpendicular_widths",
+    "positive_half",
     "random_monolayer",
     "reciprocal_lattice",
     "sheared_lattice",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .lattice import fractional, pairs_within
+from .lattice import minimum_image, pairs_within
 
 
 def random_monolayer(
@@ -35,9 +35,7 @@ def random_monolayer(
         u, v = rng.random(2)
         trial = u * a1 + v * a2
         if placed.shape[0]:
-            d = placed - trial
-            f = fractional(d, lattice)
-            d = (f - np.round(f)) @ lattice
+            d = minimum_image(placed - trial, lattice)
             if np.min(np.linalg.norm(d, axis=1)) < contact:
                 continue
         candidate = np.vstack([placed, trial])

@@ -14,10 +14,12 @@ The sheared monolayer cell of the paper (physics.md, "System") has rows
 
 from __future__ import annotations
 
-import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from . import kernels
 
 #: Relative tolerance below which a lattice is considered singular (|det| / prod |a_i|).
 _SINGULAR_TOL = 1e-10
@@ -129,12 +131,60 @@ def wrap_positions(positions: np.ndarray, lattice: np.ndarray | None) -> np.ndar
     return np.asarray(positions, dtype=np.float64) - shift @ lattice
 
 
+def is_monolayer_lattice(lattice: np.ndarray) -> bool:
+    """True if a_1, a_2 lie in the xy plane and a_3 along z (to 1e-14 of the largest entry)."""
+    scale = np.abs(lattice).max()
+    return bool(np.all(np.abs(lattice[:2, 2]) <= 1e-14 * scale) and np.all(np.abs(lattice[2, :2]) <= 1e-14 * scale))
+
+
+_HALF_CELL_CORNERS = np.array([[i, j, k] for i in (-0.5, 0.5) for j in (-0.5, 0.5) for k in (-0.5, 0.5)])
+
+
+def max_wrapped_separation(lattice: np.ndarray) -> float:
+    """Upper bound of |f . lattice| for fractional f in [-1/2, 1/2]^3 [a]: the longest minimum image."""
+    corners = _HALF_CELL_CORNERS @ lattice
+    return math.sqrt(float(np.einsum("ij,ij->i", corners, corners).max()))
+
+
+def minimum_image(separations: np.ndarray, lattice: np.ndarray | None) -> np.ndarray:
+    """Minimum images of separation vectors (P, 3) or (3,) [a]: fractional coordinates in [-1/2, 1/2].
+
+    The one rule of every engine (ersim.geometry.kernels.minimum_image_inplace): f - rint(f), ties to even.
+    ``lattice`` None returns a copy unchanged.
+    """
+    r = np.array(separations, dtype=np.float64)
+    if lattice is None:
+        return r
+    lat = np.ascontiguousarray(lattice, dtype=np.float64)
+    flat = np.ascontiguousarray(r.reshape(-1, 3))
+    return kernels.minimum_images(flat, lat, np.linalg.inv(lat)).reshape(r.shape)
+
+
+def lattice_points(basis: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Integer combinations m of the rows of ``basis`` with |m . basis| <= ``radius``, sorted by length.
+
+    ``basis``: (3, 3) rows (a lattice [a] or a reciprocal lattice [1/a]). |m_j| <= radius / w_j with w_j the
+    perpendicular widths of the basis cell bounds the search. Returns (integer triples (P, 3), vectors (P, 3),
+    lengths (P,)); ties in length keep m ascending lexicographically.
+    """
+    b = np.ascontiguousarray(basis, dtype=np.float64)
+    widths = 1.0 / np.linalg.norm(np.linalg.inv(b), axis=0)
+    reach = np.floor(radius / widths).astype(np.int64) + 1
+    return kernels.enumerate_lattice_points(b, float(radius), reach)
+
+
+def positive_half(ints: np.ndarray) -> np.ndarray:
+    """Mask (P,) of integer triples (P, 3) whose first non-zero entry is > 0: one of each +-m pair, m != 0."""
+    first = np.where(ints[:, 0] != 0, ints[:, 0], np.where(ints[:, 1] != 0, ints[:, 1], ints[:, 2]))
+    return first > 0
+
+
 @dataclass(frozen=True)
 class PairList:
     """Pairs (i < j, or i == j with a non-zero image) whose image separation is below a cutoff.
 
     ``i``, ``j``: (P,) particle indices; ``r``: (P, 3) vectors x_j + n - x_i [a];
-    ``distance``: (P,) their lengths [a]. Each unordered pair-and-image appears once.
+    ``distance``: (P,) their lengths [a]. Each unordered pair-and-image appears once, sorted by (i, j, n).
     """
 
     i: np.ndarray
@@ -143,51 +193,83 @@ class PairList:
     distance: np.ndarray
 
 
-def _image_shifts(lattice: np.ndarray, cutoff: float, wrapped: bool) -> np.ndarray:
-    """Integer shifts n covering every image closer than ``cutoff``.
+#: Slack on the bin width of the cell list so that rounding cannot put a partner beyond the scanned bins.
+_BIN_SLACK = 1e-9
 
-    A separation wrapped into the cell has fractional coordinates f in [-1/2, 1/2]; the image f + n is at
-    least |f_j + n_j| w_j away (w_j the cell widths), so |n_j| < cutoff / w_j + 1/2 suffices
-    (|n_j| < cutoff / w_j for a particle's own images, f = 0).
+
+def _cell_grid(widths: np.ndarray, cutoff: float, n_particles: int, periodic: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Bins per direction (each at least ``cutoff`` wide where the cell allows) and the bin offsets to scan.
+
+    At most max(27, 2 N) bins, so a sparse or unbounded configuration does not allocate a huge grid.
     """
-    widths = perpendicular_widths(lattice)
-    reach = np.floor(cutoff / widths + (0.5 if wrapped else 0.0)).astype(int)
-    ranges = [range(-k, k + 1) for k in reach]
-    return np.array(list(itertools.product(*ranges)), dtype=np.float64)
+    n_cells = np.maximum(1, np.floor(widths / (cutoff * (1.0 + _BIN_SLACK)))).astype(np.int64)
+    while n_cells.prod() > max(27, 2 * n_particles):
+        n_cells[np.argmax(n_cells)] //= 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        reach = np.ceil(np.where(widths > 0.0, cutoff * n_cells / widths, 0.0)).astype(np.int64)
+    if not periodic:
+        reach = np.minimum(reach, n_cells - 1)
+    return n_cells, reach
 
 
 def pairs_within(positions: np.ndarray, lattice: np.ndarray | None, cutoff: float) -> PairList:
-    """All pair separations (including periodic images) shorter than ``cutoff`` [a]."""
-    n = positions.shape[0]
-    iu, ju = np.triu_indices(n, k=1)
-    r0 = positions[ju] - positions[iu]
+    """All pair separations (including periodic images) shorter than ``cutoff`` [a], by a cell list (O(N)).
+
+    ``lattice`` (3, 3) rows [a] may be any right-handed (sheared) cell, or None for an unbounded fluid;
+    the cutoff may exceed the cell (several images of a pair, a sphere near its own images).
+    """
+    pos = np.ascontiguousarray(positions, dtype=np.float64)
+    n = pos.shape[0]
+    cutoff = float(cutoff)
+    empty = PairList(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros(0))
+    if n == 0 or not cutoff > 0.0:
+        return empty
     if lattice is None:
-        d = np.linalg.norm(r0, axis=1)
-        keep = d < cutoff
-        return PairList(iu[keep], ju[keep], r0[keep], d[keep])
-    # distinct particles: wrap the separation into the cell, then scan the images that can be in reach
-    f = r0 @ np.linalg.inv(lattice)
-    r0 = (f - np.round(f)) @ lattice
-    shifts = _image_shifts(lattice, cutoff, wrapped=True) @ lattice
-    r = r0[:, None, :] + shifts[None, :, :]
-    d = np.linalg.norm(r, axis=2)
-    pair_idx, shift_idx = np.nonzero(d < cutoff)
-    out_i, out_j, out_r = [iu[pair_idx]], [ju[pair_idx]], [r[pair_idx, shift_idx]]
-    # a particle and its own images (each +-n pair once: keep the shift whose first non-zero entry is > 0)
-    for shift_int in _image_shifts(lattice, cutoff, wrapped=False):
-        nz = np.flatnonzero(shift_int)
-        if nz.size == 0 or shift_int[nz[0]] < 0:
+        if n == 1:
+            return empty
+        lo = pos.min(axis=0)
+        extent = pos.max(axis=0) - lo
+        frac = (pos - lo) / np.where(extent > 0.0, extent, 1.0)
+        lat, wrapped, shift, widths, periodic = np.eye(3), pos, np.zeros((n, 3)), extent, False
+        if not math.isfinite(cutoff):
+            widths = np.zeros(3)
+    else:
+        if not math.isfinite(cutoff):
+            raise ValueError("a periodic pair search needs a finite cutoff")
+        lat = np.ascontiguousarray(lattice, dtype=np.float64)
+        frac = fractional(pos, lat)
+        shift = np.floor(frac)
+        frac -= shift
+        wrapped = pos - shift @ lat
+        widths, periodic = perpendicular_widths(lat), True
+    n_cells, reach = _cell_grid(widths, cutoff if math.isfinite(cutoff) else 1.0, n, periodic)
+    cell_index = np.clip(np.floor(frac * n_cells).astype(np.int64), 0, n_cells - 1)
+    i, j, r, image = kernels.cell_list_pairs(wrapped, cell_index, lat, periodic, n_cells, reach, cutoff)
+    # image of j relative to i for the given (unwrapped) positions: x_j + m . lattice - x_i = r
+    m = image - shift[j].astype(np.int64) + shift[i].astype(np.int64)
+    order = np.lexsort((m[:, 2], m[:, 1], m[:, 0], j, i))
+    r = r[order]
+    return PairList(i[order], j[order], r, np.sqrt(np.einsum("ij,ij->i", r, r)))
+
+
+def check_pair_separations(pairs: PairList, contact: float = 2.0, *, allow_contact: bool = True) -> None:
+    """Raise ValueError naming the pairs closer than ``contact`` [a] (and, unless ``allow_contact``, at it).
+
+    The one overlap message of ersim: the five closest pairs with centre distance and overlap, a sphere and
+    its own periodic image named as such (the cell is then too small).
+    """
+    dist = pairs.distance
+    for bad, what in ((dist < contact, "overlap"), (None if allow_contact else dist == contact, "touch")):
+        if bad is None or not bad.any():
             continue
-        shift = shift_int @ lattice
-        if np.linalg.norm(shift) < cutoff:
-            idx = np.arange(n)
-            out_i.append(idx)
-            out_j.append(idx)
-            out_r.append(np.broadcast_to(shift, (n, 3)).copy())
-    i = np.concatenate(out_i)
-    j = np.concatenate(out_j)
-    r_all = np.concatenate(out_r).reshape(-1, 3)
-    return PairList(i, j, r_all, np.linalg.norm(r_all, axis=1))
+        idx = np.flatnonzero(bad)[np.argsort(dist[bad], kind="stable")]
+        listed = "; ".join(
+            f"{int(pairs.i[k])} and {'its own periodic image' if pairs.i[k] == pairs.j[k] else int(pairs.j[k])} "
+            f"(centre distance {dist[k]:.6g}, overlap {contact - dist[k]:.3g})"
+            for k in idx[:5]
+        )
+        more = f" and {idx.size - 5} more" if idx.size > 5 else ""
+        raise ValueError(f"spheres {what}: {listed}{more}")
 
 
 def check_no_overlap(positions: np.ndarray, lattice: np.ndarray | None, contact: float = 2.0) -> None:
@@ -195,17 +277,7 @@ def check_no_overlap(positions: np.ndarray, lattice: np.ndarray | None, contact:
 
     Periodic images count: a sphere may not overlap an image of itself (cell too small).
     """
-    pairs = pairs_within(positions, lattice, contact)
-    if pairs.i.size == 0:
-        return
-    order = np.argsort(pairs.distance)
-    worst = [
-        f"{int(pairs.i[k])} and {int(pairs.j[k])} (centre distance {pairs.distance[k]:.6g}, "
-        f"overlap {contact - pairs.distance[k]:.3g})"
-        for k in order[:5]
-    ]
-    more = f" and {order.size - 5} more" if order.size > 5 else ""
-    raise ValueError(f"spheres overlap: {'; '.join(worst)}{more}")
+    check_pair_separations(pairs_within(positions, lattice, contact), contact)
 
 
 def minimum_gap(positions: np.ndarray, lattice: np.ndarray | None) -> float:
