@@ -24,10 +24,10 @@ def run(sizes=(25, 49, 100, 400), repeats: int = 20, seed: int = 1) -> list[dict
     """Time solve() for each N in ``sizes``; returns one dict of timings [ms] per N (best and medians)."""
     import numpy as np
 
-    from ersim.geometry import monolayer_lattice, random_monolayer
+    from ersim.geometry import monolayer_lattice, pairs_within, random_monolayer
     from ersim.hydro import solve
     from ersim.hydro.mobility import default_ewald_parameter
-    from ersim.hydro.pair_resistance import LUBRICATION_CUTOFF, close_pairs
+    from ersim.hydro.pair_resistance import LUBRICATION_CUTOFF
 
     start = time.perf_counter()
     lattice = monolayer_lattice(4, 0.4)
@@ -62,7 +62,7 @@ def run(sizes=(25, 49, 100, 400), repeats: int = 20, seed: int = 1) -> list[dict
             "lubrication_ms": float(med[1]),
             "solve_ms": float(med[2]),
             "xi": default_ewald_parameter(lattice, n, True),
-            "pairs": len(close_pairs(positions, lattice, LUBRICATION_CUTOFF)[0]),
+            "pairs": pairs_within(positions, lattice, LUBRICATION_CUTOFF).i.size,
             "unknowns": 6 * n,
         }
         rows.append(row)

@@ -63,7 +63,7 @@ import warnings
 
 import numpy as np
 
-from .._cache import cache_dir
+from ..runtime import cache_dir
 from . import _two_sphere_series as series
 from ._two_sphere_kernels import far_field_response, lookup_response
 from .ewald import beta_from_eps_ratio

@@ -15,7 +15,7 @@ strain of particle alpha, r = x_alpha - x_beta, d = r / |r|, v_p = e_p . d, s_p 
     B[E_p, S_q] = ESA delta_pq + ES2B v_p . v_q + ESE s_p s_q
 
 with the 11 radial scalars (XA, YA, YB, XC, YC, EFV, EFS, ET, ESA, ES2B, ESE) evaluated from a coefficient
-table over the basis functions r^p erfc(xi r)/r and r^p exp(-xi^2 r^2) (see mobility._radial_scalar_table).
+table over the basis functions r^p erfc(xi r)/r and r^p exp(-xi^2 r^2) (see mobility.radial_scalar_table).
 """
 
 from __future__ import annotations
@@ -24,6 +24,8 @@ import math
 
 import numba
 import numpy as np
+
+from ersim.geometry.kernels import minimum_image_inplace
 
 N_COMPONENTS = 11
 EVEN_COMPONENTS = np.array([0, 1, 5, 6, 7, 8], dtype=np.int64)
@@ -38,7 +40,7 @@ _S6 = 1.0 / math.sqrt(6.0)
 
 
 @numba.njit(cache=True)
-def _basis_times(d, out):
+def basis_times(d, out):
     """Fill out[p, :] = e_p . d for the 5 orthonormal symmetric traceless basis matrices e_p."""
     x, y, z = d[0], d[1], d[2]
     # e1 = (xx - yy)/sqrt2, e2 = (xy + yx)/sqrt2, e3 = (2zz - xx - yy)/sqrt6, e4 = (xz + zx)/sqrt2, e5 = (yz + zy)/sqrt2
@@ -99,7 +101,7 @@ def pair_block(rvec, xi, table, blk, sc, d, v, s, eps_d):
     )
     for i in range(3):
         d[i] = rvec[i] / r
-    _basis_times(d, v)
+    basis_times(d, v)
     for p in range(5):
         s[p] = v[p, 0] * d[0] + v[p, 1] * d[1] + v[p, 2] * d[2]
     # translation / rotation blocks
@@ -181,34 +183,13 @@ def pair_block_even(rvec, xi, table, blk, sc):
 
 
 @numba.njit(cache=True)
-def _lattice_shifts(lattice, reach, cutoff):
-    """Translations n = m . lattice (|m_j| <= reach[j]) with |n| < cutoff + half the sum of the cell edges."""
-    wrap = 0.0
-    for i in range(3):
-        wrap += 0.5 * math.sqrt(lattice[i, 0] ** 2 + lattice[i, 1] ** 2 + lattice[i, 2] ** 2)
-    lim2 = (cutoff + wrap) ** 2
-    cap = (2 * reach[0] + 1) * (2 * reach[1] + 1) * (2 * reach[2] + 1)
-    out = np.empty((cap, 3))
-    count = 0
-    for m1 in range(-reach[0], reach[0] + 1):
-        for m2 in range(-reach[1], reach[1] + 1):
-            for m3 in range(-reach[2], reach[2] + 1):
-                v0 = m1 * lattice[0, 0] + m2 * lattice[1, 0] + m3 * lattice[2, 0]
-                v1 = m1 * lattice[0, 1] + m2 * lattice[1, 1] + m3 * lattice[2, 1]
-                v2 = m1 * lattice[0, 2] + m2 * lattice[1, 2] + m3 * lattice[2, 2]
-                if v0 * v0 + v1 * v1 + v2 * v2 < lim2:
-                    out[count, 0], out[count, 1], out[count, 2] = v0, v1, v2
-                    count += 1
-    return out[:count]
-
-
-@numba.njit(cache=True)
-def real_space_sum(positions, lattice, inv_lattice, reach, cutoff, xi, table, comps, out):
+def real_space_sum(positions, lattice, inv_lattice, shifts, shift_norms, cutoff, xi, table, comps, out):
     """Add the real-space image sum of pair blocks to ``out`` (m N x m N, m = len(comps)).
 
     For alpha != beta every image x_alpha - x_beta + n with |.| < cutoff counts; for alpha == beta the
-    images n != 0. The translations n = m . lattice, |m_j| <= reach[j], cover the cutoff around a separation
-    wrapped into the cell; an unbounded fluid is passed as a zero-size lattice (then only n = 0 is used).
+    images n != 0. The translations ``shifts`` (sorted by their lengths ``shift_norms``) cover the cutoff
+    around a minimum-image separation; an unbounded fluid is passed as a zero-size lattice with the one
+    shift n = 0.
     m = 6 means the monolayer sector EVEN_COMPONENTS (centres in one plane), built with pair_block_even.
     """
     n = positions.shape[0]
@@ -223,26 +204,20 @@ def real_space_sum(positions, lattice, inv_lattice, reach, cutoff, xi, table, co
     rv = np.empty(3)
     periodic = lattice.shape[0] == 3
     cut2 = cutoff * cutoff
-    shifts = _lattice_shifts(lattice, reach, cutoff) if periodic else np.zeros((1, 3))
     even_plane = m == 6  # the monolayer sector: direct 6 x 6 blocks
     for a in range(n):
         for b in range(a, n):
             for k in range(3):
                 r0[k] = positions[a, k] - positions[b, k]
             if periodic:
-                # wrap the separation into the cell: f = r0 . inv(lattice), r0 <- (f - round f) . lattice
-                f0 = r0[0] * inv_lattice[0, 0] + r0[1] * inv_lattice[1, 0] + r0[2] * inv_lattice[2, 0]
-                f1 = r0[0] * inv_lattice[0, 1] + r0[1] * inv_lattice[1, 1] + r0[2] * inv_lattice[2, 1]
-                f2 = r0[0] * inv_lattice[0, 2] + r0[1] * inv_lattice[1, 2] + r0[2] * inv_lattice[2, 2]
-                f0 -= np.round(f0)
-                f1 -= np.round(f1)
-                f2 -= np.round(f2)
-                for k in range(3):
-                    r0[k] = f0 * lattice[0, k] + f1 * lattice[1, k] + f2 * lattice[2, k]
+                minimum_image_inplace(r0, lattice, inv_lattice)
+            r0_norm = math.sqrt(r0[0] * r0[0] + r0[1] * r0[1] + r0[2] * r0[2])
             for i in range(N_COMPONENTS):
                 for j in range(N_COMPONENTS):
                     blk[i, j] = 0.0
             for t in range(shifts.shape[0]):
+                if shift_norms[t] > cutoff + r0_norm:
+                    break
                 rr = 0.0
                 for k in range(3):
                     rv[k] = r0[k] + shifts[t, k]
@@ -283,7 +258,7 @@ def _add_fourier_term(k0, k1, k2, w, comps, re_row, im_row, o, b, ek, kh):
     o[3, 1], o[3, 2] = -0.5 * k2, 0.5 * k1
     o[4, 0], o[4, 2] = 0.5 * k2, -0.5 * k0
     o[5, 0], o[5, 1] = -0.5 * k1, 0.5 * k0
-    _basis_times(kh, ek)
+    basis_times(kh, ek)
     fe = (1.0 - kk / 10.0) * kn
     for p in range(5):
         for j in range(3):
@@ -321,66 +296,72 @@ def fourier_terms(kvecs, comps, mhat_re, mhat_im):
 
 
 @numba.njit(cache=True)
-def reciprocal_terms(recip, reach, kcut, xi, volume, comps, monolayer):
+def reciprocal_terms(recip, k_int, kcut, xi, volume, comps, monolayer):
     """k-vectors and weighted Mhat (real, imaginary; (K, m * m)) of the reciprocal sum, phi(k) = (1 + q) e^-q.
 
-    k = m . recip for integer m with |m_j| <= reach[j], 0 < |k| < kcut. 3-D: one k of each +-k pair (first
-    non-zero m_j > 0), weight 2 phi(k)/V. Monolayer: exp(i k.r) does not depend on k_z (all centres share z,
-    recip[2] along z), so Mhat is summed over m_3 for each in-plane (m_1, m_2), weight 2 for (m_1, m_2) in a
-    half plane and 1 for the column m_1 = m_2 = 0 (m_3 != 0); requires comps in the even sector.
+    k = m . recip for the integer triples ``k_int`` (ersim.geometry.lattice_points of recip), 0 < |k| < kcut.
+    3-D: one k of each +-k pair (first non-zero m_j > 0), weight 2 phi(k)/V. Monolayer: exp(i k.r) does not
+    depend on k_z (all centres share z, recip[2] along z), so Mhat is summed over m_3 for each in-plane
+    (m_1, m_2), weight 2 for (m_1, m_2) in a half plane and 1 for the column m_1 = m_2 = 0 (m_3 != 0);
+    requires comps in the even sector.
     """
     m = comps.shape[0]
-    r0, r1, r2 = reach[0], reach[1], reach[2]
-    n0, n1 = 2 * r0 + 1, 2 * r1 + 1
-    cap = n0 * n1 if monolayer else (n0 * n1 * (2 * r2 + 1)) // 2 + 1
+    r0 = 0
+    r1 = 0
+    for q in range(k_int.shape[0]):
+        r0 = max(r0, abs(k_int[q, 0]))
+        r1 = max(r1, abs(k_int[q, 1]))
+    n1 = 2 * r1 + 1
+    cap = k_int.shape[0]
     kout = np.zeros((cap, 3))
     re = np.zeros((cap, m * m))
     im = np.zeros((cap, m * m))
-    group_of = -np.ones(n0 * n1, dtype=np.int64)
+    group_of = -np.ones((2 * r0 + 1) * n1, dtype=np.int64)
     o = np.empty((N_COMPONENTS, 3))
     b = np.empty((N_COMPONENTS, 3))
     ek = np.empty((5, 3))
     kh = np.empty(3)
     kc2 = kcut * kcut
     count = 0
-    for m1 in range(-r0, r0 + 1):
-        for m2 in range(-r1, r1 + 1):
-            # monolayer: the even sector of Mhat is the same at k_z and -k_z (reflection z -> -z), so only
-            # m_3 >= 0 is visited and m_3 > 0 counts twice
-            for m3 in range(0 if monolayer else -r2, r2 + 1):
-                if monolayer:
-                    column = m1 == 0 and m2 == 0
-                    if not (m1 > 0 or (m1 == 0 and m2 > 0) or (column and m3 != 0)):
-                        continue
-                    weight = 1.0 if column else 2.0
-                    if m3 > 0:
-                        weight *= 2.0
-                else:
-                    first = m1 if m1 != 0 else (m2 if m2 != 0 else m3)
-                    if first <= 0:
-                        continue
-                    weight = 2.0
-                k0 = m1 * recip[0, 0] + m2 * recip[1, 0] + m3 * recip[2, 0]
-                k1 = m1 * recip[0, 1] + m2 * recip[1, 1] + m3 * recip[2, 1]
-                k2 = m1 * recip[0, 2] + m2 * recip[1, 2] + m3 * recip[2, 2]
-                kk = k0 * k0 + k1 * k1 + k2 * k2
-                if kk >= kc2:
-                    continue
-                if monolayer:
-                    key = (m1 + r0) * n1 + (m2 + r1)
-                    if group_of[key] < 0:
-                        group_of[key] = count
-                        kout[count, 0] = k0
-                        kout[count, 1] = k1
-                        count += 1
-                    g = group_of[key]
-                else:
-                    g = count
-                    kout[g, 0], kout[g, 1], kout[g, 2] = k0, k1, k2
-                    count += 1
-                q = kk / (4.0 * xi * xi)
-                w = weight * (1.0 + q) * math.exp(-q) / volume
-                _add_fourier_term(k0, k1, k2, w, comps, re[g], im[g], o, b, ek, kh)
+    for t in range(k_int.shape[0]):
+        m1, m2, m3 = k_int[t, 0], k_int[t, 1], k_int[t, 2]
+        if monolayer:
+            # the even sector of Mhat is the same at k_z and -k_z (reflection z -> -z), so only m_3 >= 0 is
+            # used and m_3 > 0 counts twice
+            if m3 < 0:
+                continue
+            column = m1 == 0 and m2 == 0
+            if not (m1 > 0 or (m1 == 0 and m2 > 0) or (column and m3 != 0)):
+                continue
+            weight = 1.0 if column else 2.0
+            if m3 > 0:
+                weight *= 2.0
+        else:
+            first = m1 if m1 != 0 else (m2 if m2 != 0 else m3)
+            if first <= 0:
+                continue
+            weight = 2.0
+        k0 = m1 * recip[0, 0] + m2 * recip[1, 0] + m3 * recip[2, 0]
+        k1 = m1 * recip[0, 1] + m2 * recip[1, 1] + m3 * recip[2, 1]
+        k2 = m1 * recip[0, 2] + m2 * recip[1, 2] + m3 * recip[2, 2]
+        kk = k0 * k0 + k1 * k1 + k2 * k2
+        if kk >= kc2:
+            continue
+        if monolayer:
+            key = (m1 + r0) * n1 + (m2 + r1)
+            if group_of[key] < 0:
+                group_of[key] = count
+                kout[count, 0] = k0
+                kout[count, 1] = k1
+                count += 1
+            g = group_of[key]
+        else:
+            g = count
+            kout[g, 0], kout[g, 1], kout[g, 2] = k0, k1, k2
+            count += 1
+        q = kk / (4.0 * xi * xi)
+        w = weight * (1.0 + q) * math.exp(-q) / volume
+        _add_fourier_term(k0, k1, k2, w, comps, re[g], im[g], o, b, ek, kh)
     return kout[:count].copy(), re[:count].copy(), im[:count].copy()
 
 

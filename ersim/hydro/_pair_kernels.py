@@ -12,7 +12,7 @@ import math
 import numba
 import numpy as np
 
-from ._mobility_kernels import N_COMPONENTS, _basis_times
+from ._mobility_kernels import N_COMPONENTS, basis_times
 
 _NORM_A = 6.0 * math.pi
 _NORM_B = 4.0 * math.pi
@@ -35,7 +35,7 @@ def _lower_blocks(sc, which, d, blk, v, s):
     w = which
     xa, ya, yb, xc, yc = sc[0 + w], sc[2 + w], sc[4 + w], sc[6 + w], sc[8 + w]
     xg, yg, yh, xm, ym, zm = sc[10 + w], sc[12 + w], sc[14 + w], sc[16 + w], sc[18 + w], sc[20 + w]
-    _basis_times(d, v)
+    basis_times(d, v)
     for p in range(5):
         s[p] = v[p, 0] * d[0] + v[p, 1] * d[1] + v[p, 2] * d[2]
     for i in range(N_COMPONENTS):
@@ -127,65 +127,3 @@ def scatter_pair_corrections(pi, pj, dvec, dscalars, comps, out):
                 for i in range(m):
                     for j in range(m):
                         out[ra + i, cb + j] += r2[a * n + comps[i], b * n + comps[j]]
-
-
-@numba.njit(cache=True)
-def _scan_pairs(positions, lattice, inv_lattice, shifts, cutoff, fill, out_i, out_j, out_r):
-    """Count (fill = False) or store (fill = True) the pairs of find_pairs; returns their number."""
-    n = positions.shape[0]
-    periodic = lattice.shape[0] == 3
-    n_shift = shifts.shape[0] if periodic else 1
-    cut2 = cutoff * cutoff
-    r0 = np.empty(3)
-    f = np.empty(3)
-    count = 0
-    for a in range(n):
-        for b in range(a, n):
-            for k in range(3):
-                r0[k] = positions[b, k] - positions[a, k]
-            if periodic:
-                for c in range(3):
-                    f[c] = r0[0] * inv_lattice[0, c] + r0[1] * inv_lattice[1, c] + r0[2] * inv_lattice[2, c]
-                    f[c] -= np.round(f[c])
-                for k in range(3):
-                    r0[k] = f[0] * lattice[0, k] + f[1] * lattice[1, k] + f[2] * lattice[2, k]
-            for t in range(n_shift):
-                rv0, rv1, rv2 = r0[0], r0[1], r0[2]
-                if periodic:
-                    s0, s1, s2 = shifts[t, 0], shifts[t, 1], shifts[t, 2]
-                    if a == b:
-                        # a sphere and its own images: one of each +-n pair, n != 0
-                        first = s0 if s0 != 0 else (s1 if s1 != 0 else s2)
-                        if first <= 0:
-                            continue
-                    rv0 += s0 * lattice[0, 0] + s1 * lattice[1, 0] + s2 * lattice[2, 0]
-                    rv1 += s0 * lattice[0, 1] + s1 * lattice[1, 1] + s2 * lattice[2, 1]
-                    rv2 += s0 * lattice[0, 2] + s1 * lattice[1, 2] + s2 * lattice[2, 2]
-                elif a == b:
-                    continue
-                if rv0 * rv0 + rv1 * rv1 + rv2 * rv2 < cut2:
-                    if fill:
-                        out_i[count] = a
-                        out_j[count] = b
-                        out_r[count, 0] = rv0
-                        out_r[count, 1] = rv1
-                        out_r[count, 2] = rv2
-                    count += 1
-    return count
-
-
-@numba.njit(cache=True)
-def find_pairs(positions, lattice, inv_lattice, shifts, cutoff):
-    """Pairs (i < j, every image; i == j, images with a lexicographically positive shift) closer than cutoff.
-
-    Returns (i, j, r) with r = x_j + n - x_i. ``shifts`` (S, 3) are integer triples (as floats) covering the
-    cutoff around a wrapped separation; a zero-size lattice means an unbounded fluid (n = 0 only).
-    """
-    dummy_i = np.empty(0, dtype=np.int64)
-    dummy_r = np.empty((0, 3))
-    total = _scan_pairs(positions, lattice, inv_lattice, shifts, cutoff, False, dummy_i, dummy_i, dummy_r)
-    out_i = np.empty(total, dtype=np.int64)
-    out_j = np.empty(total, dtype=np.int64)
-    out_r = np.empty((total, 3))
-    _scan_pairs(positions, lattice, inv_lattice, shifts, cutoff, True, out_i, out_j, out_r)
-    return out_i, out_j, out_r

@@ -38,7 +38,9 @@ import numpy as np
 
 from ..geometry.lattice import (
     check_no_overlap,
-    perpendicular_widths,
+    is_monolayer_lattice,
+    lattice_points,
+    max_wrapped_separation,
     reciprocal_lattice,
     validate_lattice,
     validate_positions,
@@ -112,8 +114,11 @@ def _times_r(expr: np.ndarray, q: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=32)
-def _radial_scalar_table(xi: float) -> np.ndarray:
-    """Coefficient table (11, 2 N_POW) of the pair scalars XA ... ESE (divided by 8 pi) for splitting xi.
+def radial_scalar_table(xi: float) -> np.ndarray:
+    """Coefficient table (11, 2 N_POW) of the pair scalars XA ... ESE (divided by 8 pi) for splitting xi [1/a].
+
+    The radial basis of _mobility_kernels (powers P_MIN .. P_MAX of r times erfc(xi r)/r and exp(-xi^2 r^2));
+    xi = 0 is the unbounded kernel. Cached and read-only.
 
     g = (1 + a1 L + a2 L^2) f_real with f_real' = erfc(xi r), L f_real = 2 erfc(xi r)/r - c G,
     L^2 f_real = c (10 xi^2 - 4 xi^4 r^2) G, c = 2 xi/sqrt(pi), G = exp(-xi^2 r^2); g_n = D^n g.
@@ -179,7 +184,7 @@ def pair_scalars(r, xi: float = 0.0) -> np.ndarray:
     xi = 0: the unbounded far-field (RPY-level FTS) kernel; xi > 0: its Ewald real-space part.
     Returns an array (len(r), 11) [eta = a = 1].
     """
-    table = _radial_scalar_table(float(xi))
+    table = radial_scalar_table(float(xi))
     rr = np.atleast_1d(np.asarray(r, dtype=np.float64))
     out = np.empty((rr.size, 11))
     buf = np.empty(11)
@@ -195,7 +200,7 @@ def pair_block(rvec: np.ndarray, xi: float = 0.0) -> np.ndarray:
     _k.pair_block(
         np.asarray(rvec, dtype=np.float64),
         float(xi),
-        _radial_scalar_table(float(xi)),
+        radial_scalar_table(float(xi)),
         blk,
         np.empty(11),
         np.empty(3),
@@ -324,22 +329,6 @@ def _reciprocal_cutoff(xi: float, volume: float, tol: float) -> float:
     return float(k[bad[-1] + 1]) if bad.size else float(k[0])
 
 
-def _real_reach(lattice: np.ndarray, cutoff: float) -> np.ndarray:
-    """Integer reach per lattice vector covering |r0 + n| < cutoff for separations r0 wrapped into the cell."""
-    wrap = 0.5 * np.linalg.norm(lattice, axis=1).sum()
-    return np.ceil((cutoff + wrap) / perpendicular_widths(lattice)).astype(np.int64)
-
-
-def _reciprocal_reach(lattice: np.ndarray, kcut: float) -> np.ndarray:
-    """Integer reach per reciprocal vector: |m_j| = |k . a_j| / (2 pi) <= kcut |a_j| / (2 pi)."""
-    return np.floor(kcut * np.linalg.norm(lattice, axis=1) / (2.0 * math.pi)).astype(np.int64)
-
-
-def _is_monolayer_lattice(lattice: np.ndarray) -> bool:
-    scale = np.abs(lattice).max()
-    return bool(np.all(np.abs(lattice[:2, 2]) <= 1e-14 * scale) and np.all(np.abs(lattice[2, :2]) <= 1e-14 * scale))
-
-
 def grand_mobility(
     positions,
     lattice=None,
@@ -376,7 +365,7 @@ def grand_mobility(
         spread = np.ptp(pos[:, 2])
         if spread > 1e-12 * max(1.0, np.abs(pos).max()):
             raise ValueError(f"monolayer mobility needs all centres in one plane z = const (z spread {spread:.3g})")
-        if lat is not None and not _is_monolayer_lattice(lat):
+        if lat is not None and not is_monolayer_lattice(lat):
             raise ValueError("monolayer mobility needs a lattice with a_1, a_2 in the xy plane and a_3 along z")
     if ewald_parameter is not None and not (
         isinstance(ewald_parameter, float | int) and math.isfinite(ewald_parameter) and ewald_parameter > 0.0
@@ -397,10 +386,11 @@ def _mobility(pos: np.ndarray, lat: np.ndarray | None, monolayer: bool, ewald_pa
             pos,
             np.zeros((0, 3)),
             np.zeros((0, 3)),
-            np.zeros(3, dtype=np.int64),
+            np.zeros((1, 3)),
+            np.zeros(1),
             np.inf,
             0.0,
-            _radial_scalar_table(0.0),
+            radial_scalar_table(0.0),
             comps,
             out,
         )
@@ -413,12 +403,13 @@ def _mobility(pos: np.ndarray, lat: np.ndarray | None, monolayer: bool, ewald_pa
             xi = float(ewald_parameter)
         rcut = _real_cutoff(xi, volume, tolerance)
         kcut = _reciprocal_cutoff(xi, volume, tolerance)
+        _, shifts, shift_norms = lattice_points(lat, rcut + max_wrapped_separation(lat))
         _k.real_space_sum(
-            pos, lat, np.linalg.inv(lat), _real_reach(lat, rcut), rcut, xi, _radial_scalar_table(xi), comps, out
+            pos, lat, np.linalg.inv(lat), shifts, shift_norms, rcut, xi, radial_scalar_table(xi), comps, out
         )
-        kv, mre, mim = _k.reciprocal_terms(
-            reciprocal_lattice(lat), _reciprocal_reach(lat, kcut), kcut, xi, volume, comps, monolayer
-        )
+        recip = reciprocal_lattice(lat)
+        k_int = lattice_points(recip, kcut)[0]
+        kv, mre, mim = _k.reciprocal_terms(recip, k_int, kcut, xi, volume, comps, monolayer)
         cval, cidx, sval, sidx = _k.split_by_parity(mre, mim, comps)
         _k.reciprocal_sum(pos, kv, cval, cidx, sval, sidx, m, out)
         uf, ot, es = self_continuum(xi)

@@ -24,10 +24,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..geometry.lattice import perpendicular_widths
 from . import _mobility_kernels as _mk
 from . import _pair_kernels as _pk
-from .mobility import N_COMPONENTS, _radial_scalar_table
+from .mobility import N_COMPONENTS, radial_scalar_table
 from .resistance_functions import SCALAR_NAMES, resistance_scalars
 
 #: Centre distance s = r/a below which a pair receives the correction R_2B - R_2B_inf.
@@ -62,7 +61,7 @@ def two_sphere_resistance(d, scalars) -> np.ndarray:
 
 @lru_cache(maxsize=1)
 def _unbounded_table() -> np.ndarray:
-    return _radial_scalar_table(0.0)
+    return radial_scalar_table(0.0)
 
 
 def far_field_pair_mobility(s) -> np.ndarray:
@@ -118,25 +117,11 @@ def correction_scalars(s) -> np.ndarray:
     return scalars_array(resistance_scalars(sep)) - far_field_pair_scalars(sep)
 
 
-def close_pairs(positions: np.ndarray, lattice: np.ndarray | None, cutoff: float):
-    """Pairs and periodic images with centre distance < cutoff: (i, j, r = x_j + n - x_i) (numba pair search).
-
-    The same pairs as ersim.geometry.pairs_within (i < j for distinct spheres, one of each +-n for a sphere
-    and its own images).
-    """
-    if lattice is None:
-        return _pk.find_pairs(positions, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), cutoff)
-    wrap = 0.5 * np.linalg.norm(lattice, axis=1).sum()  # |separation| after wrapping into the cell
-    reach = np.ceil((cutoff + wrap) / perpendicular_widths(lattice)).astype(int)
-    grid = np.stack(np.meshgrid(*[np.arange(-k, k + 1) for k in reach], indexing="ij"), axis=-1).reshape(-1, 3)
-    shifts = grid[np.linalg.norm(grid @ lattice, axis=1) < cutoff + wrap].astype(np.float64)
-    return _pk.find_pairs(positions, lattice, np.linalg.inv(lattice), shifts, cutoff)
-
-
 def add_lubrication(resistance: np.ndarray, pair_i, pair_j, pair_r, comps: np.ndarray) -> None:
     """Add R_2B - R_2B_inf of every listed pair into ``resistance`` (m N x m N, in place).
 
-    pair_i, pair_j (P,), pair_r (P, 3) = x_j + n - x_i [a], each with 2 < |r| (caller checks overlap);
+    pair_i, pair_j (P,), pair_r (P, 3) = x_j + n - x_i [a] (ersim.geometry.pairs_within), each with 2 < |r|
+    (caller checks overlap);
     comps: the per-particle components kept in ``resistance`` (all 11, or the monolayer's even 6).
     """
     if len(pair_i) == 0:

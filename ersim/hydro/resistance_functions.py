@@ -94,7 +94,7 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from .._cache import cache_dir
+from ..runtime import cache_dir
 from ._resistance_kernels import evaluate_table
 from ._resistance_recurrences import series_coefficients
 

@@ -36,15 +36,16 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 from scipy.linalg.lapack import dpotrf, dpotri
 
-from ..geometry.lattice import validate_lattice, validate_positions
-from .mobility import (
-    EVEN_COMPONENTS,
-    N_COMPONENTS,
-    _is_monolayer_lattice,
-    _mobility,
-    from_basis,
+from ..geometry.lattice import (
+    check_pair_separations,
+    is_monolayer_lattice,
+    pairs_within,
+    validate_lattice,
+    validate_positions,
 )
-from .pair_resistance import LUBRICATION_CUTOFF, add_lubrication, close_pairs
+from ..runtime import single_threaded_blas
+from .mobility import EVEN_COMPONENTS, N_COMPONENTS, from_basis, grand_mobility
+from .pair_resistance import LUBRICATION_CUTOFF, add_lubrication
 
 FORCE_UNIT = 6.0 * math.pi
 TORQUE_UNIT = 8.0 * math.pi
@@ -87,21 +88,6 @@ def _validated_load(values, n: int, name: str) -> np.ndarray:
     return arr
 
 
-def _check_separations(pair_i, pair_j, pair_r) -> None:
-    """ValueError naming overlapping (r < 2a) or touching (r = 2a: singular lubrication) pairs and images."""
-    dist = np.linalg.norm(pair_r, axis=1)
-    for bad, what in ((dist < 2.0, "overlap"), (dist == 2.0, "touch")):
-        if bad.any():
-            idx = np.flatnonzero(bad)[np.argsort(dist[bad])]
-            listed = "; ".join(
-                f"{int(pair_i[k])} and {'its own periodic image' if pair_i[k] == pair_j[k] else int(pair_j[k])} "
-                f"(centre distance {dist[k]:.6g}, overlap {2.0 - dist[k]:.3g})"
-                for k in idx[:5]
-            )
-            more = f" and {idx.size - 5} more" if idx.size > 5 else ""
-            raise ValueError(f"spheres {what}: {listed}{more}")
-
-
 def _inverse_spd(matrix: np.ndarray, what: str) -> np.ndarray:
     """Inverse of a symmetric positive-definite matrix by Cholesky (LAPACK dpotrf/dpotri)."""
     chol, info = dpotrf(matrix, lower=False, clean=False, overwrite_a=False)
@@ -116,23 +102,22 @@ def _inverse_spd(matrix: np.ndarray, what: str) -> np.ndarray:
 
 def _is_planar(pos: np.ndarray, lat: np.ndarray | None) -> bool:
     """Centres in one plane z = const and a lattice (or none) with a_1, a_2 in that plane and a_3 along z."""
-    return bool(
-        np.ptp(pos[:, 2]) <= 1e-12 * max(1.0, np.abs(pos).max()) and (lat is None or _is_monolayer_lattice(lat))
-    )
+    return bool(np.ptp(pos[:, 2]) <= 1e-12 * max(1.0, np.abs(pos).max()) and (lat is None or is_monolayer_lattice(lat)))
 
 
 def _assemble(pos, lat, reduced: bool, lubrication: bool, timings: dict):
     """R = (M_inf)^-1 + sum over close pairs (R_2B - R_2B_inf) (Durlofsky et al. 1987) and its components."""
     t0 = time.perf_counter()
-    pi, pj, pr = close_pairs(pos, lat, LUBRICATION_CUTOFF)
-    _check_separations(pi, pj, pr)
-    mobility = _mobility(pos, lat, reduced, None, 1e-12)
+    pairs = pairs_within(pos, lat, LUBRICATION_CUTOFF)
+    check_pair_separations(pairs, allow_contact=False)  # r = 2a: singular lubrication
+    mobility = grand_mobility(pos, lat, monolayer=reduced, check_overlap=False)
     t1 = time.perf_counter()
-    resistance = _inverse_spd(mobility, "the far-field grand mobility")
+    with single_threaded_blas(mobility.shape[0]):
+        resistance = _inverse_spd(mobility, "the far-field grand mobility")
     t2 = time.perf_counter()
     comps = EVEN_COMPONENTS if reduced else np.arange(N_COMPONENTS)
     if lubrication:
-        add_lubrication(resistance, pi, pj, pr, comps)
+        add_lubrication(resistance, pairs.i, pairs.j, pairs.r, comps)
     timings["mobility"] = t1 - t0
     timings["inversion"] = t2 - t1
     timings["lubrication"] = time.perf_counter() - t2
@@ -220,12 +205,13 @@ def solve(positions, lattice, forces=None, torques=None, shear_rate=0.0, lubrica
     else:
         load = np.column_stack([FORCE_UNIT * f_ext, TORQUE_UNIT * t_ext]).ravel()
         e_inf = np.tile([0.0, gamma / math.sqrt(2.0), 0.0, 0.0, 0.0], n)
-    try:
-        factor = cho_factor(r_vv, lower=False, check_finite=False)
-    except np.linalg.LinAlgError:
-        raise ValueError("the resistance matrix R_FU is not positive definite") from None
-    rhs = np.column_stack([load, r_ve @ e_inf])
-    sol = cho_solve(factor, rhs, check_finite=False)
+    with single_threaded_blas(r_vv.shape[0]):
+        try:
+            factor = cho_factor(r_vv, lower=False, check_finite=False)
+        except np.linalg.LinAlgError:
+            raise ValueError("the resistance matrix R_FU is not positive definite") from None
+        rhs = np.column_stack([load, r_ve @ e_inf])
+        sol = cho_solve(factor, rhs, check_finite=False)
     u_load, u_shear = sol[:, 0], sol[:, 1]
     s_inter = -(r_ve.T @ u_load)
     s_hydro = r_ee @ e_inf - r_ve.T @ u_shear

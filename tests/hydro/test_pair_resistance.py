@@ -128,16 +128,10 @@ def test_far_field_pair_resistance_is_inverse_of_pair_mobility_along_any_axis():
     assert np.allclose(pr.far_field_pair_mobility(sep)[0], along_z, rtol=0, atol=1e-15)
 
 
-def test_close_pairs_match_geometry_pair_search():
-    lat = g.monolayer_lattice(12, 0.5, strain=0.37)
-    pos = g.random_monolayer(12, lat, seed=11)
-    ref = g.pairs_within(pos, lat, 4.0)
-    i, j, r = pr.close_pairs(pos, lat, 4.0)
-    key = lambda a, b, v: sorted(zip(a.tolist(), b.tolist(), np.round(v, 9).tolist()))
-    assert key(i, j, r) == key(ref.i, ref.j, ref.r)
-    small = 3.0 * np.eye(3)  # a sphere close to its own images
-    i, j, r = pr.close_pairs(np.zeros((1, 3)), small, 4.0)
-    assert len(i) == 3 and np.allclose(np.linalg.norm(r, axis=1), 3.0)
+def test_sphere_near_its_own_images_gets_self_pairs():
+    """A 3 a cube: a sphere's six nearest images are within the lubrication cutoff, listed once per +-n."""
+    pairs = g.pairs_within(np.zeros((1, 3)), 3.0 * np.eye(3), pr.LUBRICATION_CUTOFF)
+    assert pairs.i.size == 3 and np.allclose(pairs.distance, 3.0)
 
 
 def test_bad_input():

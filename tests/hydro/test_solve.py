@@ -95,7 +95,7 @@ def test_monolayer_path_equals_full_path():
     mono = solve(pos, lat, forces=f, torques=t, shear_rate=1.0)
     full = solve(pos, lat, forces=f, torques=t, shear_rate=1.0, monolayer=False)
     assert mono.monolayer and not full.monolayer
-    assert len(pr.close_pairs(pos, lat, 2.5)[0]) > 0  # lubrication is exercised
+    assert g.pairs_within(pos, lat, 2.5).i.size > 0  # lubrication is exercised
     for name in ("velocities", "angular_velocities", "stresslets_hydrodynamic", "stresslets_interparticle"):
         a, b = getattr(mono, name), getattr(full, name)
         assert np.abs(a - b).max() <= 1e-10 * max(1.0, np.abs(b).max()), name  # measured ~2e-15
@@ -179,8 +179,8 @@ def test_sheets_closer_than_the_cutoff_use_self_image_pairs():
     """Sheet spacing 3.5 < 4: every sphere gets a lubrication correction with its own image above it."""
     lat = g.monolayer_lattice(4, 0.3, sheet_spacing=3.5)
     pos = g.random_monolayer(4, lat, seed=6)
-    i, j, _ = pr.close_pairs(pos, lat, pr.LUBRICATION_CUTOFF)
-    assert np.sum(i == j) == 4
+    pairs = g.pairs_within(pos, lat, pr.LUBRICATION_CUTOFF)
+    assert np.sum(pairs.i == pairs.j) == 4
     f, t = _planar_loads(4, seed=9)
     mono = solve(pos, lat, forces=f, torques=t, shear_rate=1.0)
     full = solve(pos, lat, forces=f, torques=t, shear_rate=1.0, monolayer=False)
