@@ -36,7 +36,7 @@ def _evaluate_next_lattice(evaluate, positions, lattices, eps_ratio, near_field)
 def run(sizes=(25, 49, 100, 400), repeats: int = 20, eps_ratio: float = 4.0, seed: int = 1) -> list[dict]:
     """Time evaluate() for each N in ``sizes``; returns one dict per (N, near_field)."""
     from ersim.electro import evaluate
-    from ersim.electro.ewald import _lattice_sums, ewald_parameters
+    from ersim.electro.ewald import ewald_parameters, lattice_sums
     from ersim.geometry import monolayer_lattice, random_monolayer
 
     start = time.perf_counter()
@@ -53,7 +53,7 @@ def run(sizes=(25, 49, 100, 400), repeats: int = 20, eps_ratio: float = 4.0, see
         lattice = monolayer_lattice(n, 0.4, strain=0.3)
         positions = random_monolayer(n, lattice, seed=seed)
         params = ewald_parameters(lattice, n)
-        n_k = _lattice_sums(lattice, params).k_vectors.shape[0]
+        n_k = lattice_sums(lattice, params).k_vectors.shape[0]
         reps = repeats if n <= 100 else max(3, repeats // 5)
         for near_field in (False, True):
             result = evaluate(positions, lattice, eps_ratio, near_field=near_field)  # warm (tables, caches)

@@ -24,6 +24,7 @@ if __package__ in (None, ""):
 
 from ersim.electro import _two_sphere_series as series
 from ersim.electro import two_sphere as ts
+from ersim.runtime import single_threaded_blas
 
 EPS_RATIOS = (2.0, 4.0, 10.0, 40.0)
 SEPARATIONS = (2.0, 2.01, 2.2)
@@ -33,7 +34,7 @@ N_TERMS = (10, 25, 50, 100, 200, 400, 800, 1600)
 def truncation_table() -> None:
     print("1. p_par against the number of multipoles L")
     print(f"{'eps':>5} {'s':>5} " + " ".join(f"{'L=' + str(n):>15}" for n in N_TERMS))
-    with ts._blas_single_thread():
+    with single_threaded_blas():
         for eps_ratio in EPS_RATIOS:
             for s in SEPARATIONS:
                 values = [series.dipole_series(s, eps_ratio, 0, n)[0] for n in N_TERMS]
@@ -50,7 +51,7 @@ def rule_table() -> None:
     print(
         f"{'eps':>5} {'s':>5} {'m':>2} {'L':>5} {'p':>16} {'dp/ds':>16} {'|err p|':>9} {'rel err dp':>10} {'time s':>7}"
     )
-    with ts._blas_single_thread():
+    with single_threaded_blas():
         for eps_ratio in EPS_RATIOS:
             for s in SEPARATIONS:
                 for m in (0, 1):

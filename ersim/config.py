@@ -14,6 +14,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from ersim.electro.dielectric import beta_from_eps_ratio
+
 #: Densest packing of equal disks in a plane, pi / (2 sqrt 3).
 CLOSE_PACKING_AREA_FRACTION = math.pi / (2.0 * math.sqrt(3.0))
 
@@ -22,6 +24,9 @@ NEAR_FIELD_EPS_RANGE = (1.0 / 40.0, 40.0)
 
 #: Largest system the service accepts (dense O(N^3) solves).
 MAX_PARTICLES = 2000
+
+#: Default contact floor [a]: the smallest surface gap the hard-sphere projection keeps (contact_gap below).
+DEFAULT_CONTACT_GAP = 1e-6
 
 
 class SimulationConfig(BaseModel):
@@ -46,7 +51,7 @@ class SimulationConfig(BaseModel):
         "random", description="random non-overlapping start, or chains formed by a field-only run"
     )
     contact_gap: float = Field(
-        1e-6,
+        DEFAULT_CONTACT_GAP,
         ge=1e-9,
         le=5e-2,
         description="contact floor [a]: the smallest surface gap kept by the hard-sphere projection, a surface-"
@@ -130,8 +135,8 @@ class SimulationConfig(BaseModel):
 
     @property
     def beta(self) -> float:
-        """Polarisability contrast beta = (eps_p - eps) / (eps_p + 2 eps)."""
-        return (self.eps_ratio - 1.0) / (self.eps_ratio + 2.0)
+        """Polarisability contrast beta = (eps_p - eps) / (eps_p + 2 eps) (0 for unpolarised spheres)."""
+        return beta_from_eps_ratio(self.eps_ratio, allow_unpolarised=True)
 
     def canonical_json(self) -> str:
         """Key-sorted JSON of every field (defaults included): the identity of a run."""

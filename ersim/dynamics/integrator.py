@@ -22,8 +22,8 @@ second-order steps do not have. A step whose trial overlaps too deeply for the p
 Contact floor. Lubrication alone cannot hold a finite attractive force apart: two spheres pressed together
 by a force F close their gap as d xi/dt ~ -4 F xi, i.e. exponentially, and reach round-off within a few
 time units at small Ma. The integrator therefore keeps every gap >= ``contact_gap`` / 2 (``contact_gap`` is
-a surface-roughness scale, default 1e-6 a) by a hard-sphere projection: after each (sub)step, pairs closer
-than 2 + contact_gap are moved apart symmetrically along their line of centres (to a gap of 2 contact_gap).
+a surface-roughness scale, default ersim.config.DEFAULT_CONTACT_GAP) by a hard-sphere projection: after each
+(sub)step, pairs closer than 2 + contact_gap are moved apart symmetrically along their line of centres (to a gap of 2 contact_gap).
 This acts only on the normal approach of touching pairs (where the lubrication velocity is already
 O(contact_gap)); it adds no force to the model and its count is reported.
 Only the deterministic quantities (positions, strain, time, dt) enter, so a run is reproducible and a
@@ -37,6 +37,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ersim.config import DEFAULT_CONTACT_GAP
 from ersim.dynamics._contact_kernels import project_pairs_gauss_seidel
 from ersim.geometry import minimum_gap, pairs_within, sheared_lattice, wrap_positions
 
@@ -64,7 +65,7 @@ class IntegratorSettings:
     dt_initial: float = 1e-3
     dt_min: float = 1e-9
     dt_max: float = 1e-2
-    contact_gap: float = 1e-6
+    contact_gap: float = DEFAULT_CONTACT_GAP
     fixed_step: float | None = None  # explicit Euler with this step instead of adaptive Heun (module docstring)
 
 

@@ -1,4 +1,4 @@
-"""Numba kernels for the Ewald-summed point-dipole interaction (real-space part) and pair search.
+"""Numba kernels for the Ewald-summed point-dipole interaction (real-space and reciprocal parts).
 
 Lengths are in sphere radii a. The dipole propagator is T(r) = grad grad (1/r) = (3 r r - r^2 I) / r^5.
 Its Ewald real-space (erfc-screened) part is T_real(r) = -B(r) I + C(r) r r with
@@ -18,6 +18,8 @@ import math
 
 import numba
 import numpy as np
+
+from ersim.geometry.kernels import minimum_image_inplace
 
 _TWO_OVER_SQRT_PI = 2.0 / math.sqrt(math.pi)
 
@@ -42,18 +44,11 @@ def _radial(r2, alpha):
 
 @numba.njit(cache=True, inline="always")
 def _wrapped_separation(positions, a, c, lattice, inv_lattice, periodic, out):
-    """out <- x_a - x_c mapped to fractional coordinates in [-1/2, 1/2] (periodic) [a]."""
+    """out <- x_a - x_c, its minimum image when periodic (ersim.geometry.kernels) [a]."""
     for i in range(3):
         out[i] = positions[a, i] - positions[c, i]
     if periodic:
-        f0 = out[0] * inv_lattice[0, 0] + out[1] * inv_lattice[1, 0] + out[2] * inv_lattice[2, 0]
-        f1 = out[0] * inv_lattice[0, 1] + out[1] * inv_lattice[1, 1] + out[2] * inv_lattice[2, 1]
-        f2 = out[0] * inv_lattice[0, 2] + out[1] * inv_lattice[1, 2] + out[2] * inv_lattice[2, 2]
-        f0 -= np.rint(f0)
-        f1 -= np.rint(f1)
-        f2 -= np.rint(f2)
-        for i in range(3):
-            out[i] = f0 * lattice[0, i] + f1 * lattice[1, i] + f2 * lattice[2, i]
+        minimum_image_inplace(out, lattice, inv_lattice)
 
 
 @numba.njit(cache=True)
@@ -150,52 +145,6 @@ def real_space_forces(
                 pair_forces[c, a, 0] -= third * f0
                 pair_forces[c, a, 1] -= third * f1
                 pair_forces[c, a, 2] -= third * f2
-
-
-@numba.njit(cache=True)
-def pairs_within_kernel(positions, lattice, inv_lattice, periodic, shifts, shift_norms, shift_positive, cutoff):
-    """Pairs (i < j, or i == j with a lexicographically positive shift) with |x_j + n - x_i| < cutoff.
-
-    Same convention as ersim.geometry.pairs_within. Returns (i, j, r) with r (P, 3) = x_j + n - x_i [a].
-    """
-    n = positions.shape[0]
-    cut2 = cutoff * cutoff
-    capacity = 64
-    out_i = np.empty(capacity, dtype=np.int64)
-    out_j = np.empty(capacity, dtype=np.int64)
-    out_r = np.empty((capacity, 3))
-    count = 0
-    d = np.empty(3)
-    for i in range(n):
-        for j in range(i, n):
-            _wrapped_separation(positions, j, i, lattice, inv_lattice, periodic, d)
-            d_norm = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-            for s in range(shifts.shape[0]):
-                if shift_norms[s] > cutoff + d_norm:
-                    break
-                if i == j and not shift_positive[s]:
-                    continue
-                r0 = d[0] + shifts[s, 0]
-                r1 = d[1] + shifts[s, 1]
-                r2_ = d[2] + shifts[s, 2]
-                if r0 * r0 + r1 * r1 + r2_ * r2_ >= cut2:
-                    continue
-                if count == capacity:
-                    capacity *= 2
-                    grown_i = np.empty(capacity, dtype=np.int64)
-                    grown_j = np.empty(capacity, dtype=np.int64)
-                    grown_r = np.empty((capacity, 3))
-                    grown_i[:count] = out_i[:count]
-                    grown_j[:count] = out_j[:count]
-                    grown_r[:count] = out_r[:count]
-                    out_i, out_j, out_r = grown_i, grown_j, grown_r
-                out_i[count] = i
-                out_j[count] = j
-                out_r[count, 0] = r0
-                out_r[count, 1] = r1
-                out_r[count, 2] = r2_
-                count += 1
-    return out_i[:count].copy(), out_j[:count].copy(), out_r[:count].copy()
 
 
 @numba.njit(cache=True)
@@ -310,37 +259,6 @@ def reciprocal_pair_forces(k_dot_sin, k_dot_cos, weighted_k, prefactor, pair_for
             pair_forces[c, a, 0] -= prefactor * f0
             pair_forces[c, a, 1] -= prefactor * f1
             pair_forces[c, a, 2] -= prefactor * f2
-
-
-@numba.njit(cache=True)
-def lattice_points(basis, radius, reach):
-    """Integer combinations m (|m_i| <= reach_i) of the rows of ``basis`` with |m . basis| <= radius.
-
-    Returns (integer triples (P, 3), vectors (P, 3), lengths (P,)) sorted by length (stable).
-    """
-    total = (2 * reach[0] + 1) * (2 * reach[1] + 1) * (2 * reach[2] + 1)
-    ints = np.empty((total, 3), dtype=np.int64)
-    vecs = np.empty((total, 3))
-    norms = np.empty(total)
-    count = 0
-    for i in range(-reach[0], reach[0] + 1):
-        for j in range(-reach[1], reach[1] + 1):
-            for k in range(-reach[2], reach[2] + 1):
-                v0 = i * basis[0, 0] + j * basis[1, 0] + k * basis[2, 0]
-                v1 = i * basis[0, 1] + j * basis[1, 1] + k * basis[2, 1]
-                v2 = i * basis[0, 2] + j * basis[1, 2] + k * basis[2, 2]
-                norm = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-                if norm <= radius:
-                    ints[count, 0] = i
-                    ints[count, 1] = j
-                    ints[count, 2] = k
-                    vecs[count, 0] = v0
-                    vecs[count, 1] = v1
-                    vecs[count, 2] = v2
-                    norms[count] = norm
-                    count += 1
-    order = np.argsort(norms[:count], kind="mergesort")
-    return ints[order], vecs[order], norms[order]
 
 
 @numba.njit(cache=True)
@@ -523,40 +441,3 @@ def reciprocal_structure(dipoles, cos_phase, sin_phase, k_vectors, k_weights, al
             for j in range(3):
                 d_phi[i, j] += -radial * kvec[i] * kvec[j] + 2.0 * g * kvec[i] * (f_re * q_re[j] + f_im * q_im[j])
     return k_dot_sin, k_dot_cos, d_phi
-
-
-@numba.njit(cache=True)
-def half_space_wave_vectors(reciprocal, k_cut, reach, alpha):
-    """Wave vectors k = m . reciprocal with 0 < |k| <= k_cut, one of each +-k pair (first non-zero m_i > 0).
-
-    ``reach`` (3,) bounds |m_i|. Returns (m (K, 3) integers, k (K, 3) [1/a], weights exp(-k^2/4alpha^2)/k^2 (K,)).
-    """
-    total = (reach[0] + 1) * (2 * reach[1] + 1) * (2 * reach[2] + 1)
-    ints = np.empty((total, 3), dtype=np.int64)
-    vecs = np.empty((total, 3))
-    weights = np.empty(total)
-    kc2 = k_cut * k_cut
-    inv_4a2 = 1.0 / (4.0 * alpha * alpha)
-    count = 0
-    for i in range(reach[0] + 1):
-        for j in range(-reach[1], reach[1] + 1):
-            if i == 0 and j < 0:
-                continue
-            for k in range(-reach[2], reach[2] + 1):
-                if i == 0 and j == 0 and k <= 0:
-                    continue
-                v0 = i * reciprocal[0, 0] + j * reciprocal[1, 0] + k * reciprocal[2, 0]
-                v1 = i * reciprocal[0, 1] + j * reciprocal[1, 1] + k * reciprocal[2, 1]
-                v2 = i * reciprocal[0, 2] + j * reciprocal[1, 2] + k * reciprocal[2, 2]
-                k2 = v0 * v0 + v1 * v1 + v2 * v2
-                if k2 > kc2:
-                    continue
-                ints[count, 0] = i
-                ints[count, 1] = j
-                ints[count, 2] = k
-                vecs[count, 0] = v0
-                vecs[count, 1] = v1
-                vecs[count, 2] = v2
-                weights[count] = math.exp(-k2 * inv_4a2) / k2
-                count += 1
-    return ints[:count].copy(), vecs[:count].copy(), weights[:count].copy()

@@ -35,11 +35,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from ._two_sphere_kernels import twin_multipole_matrix
-
-
-def beta_of(eps_ratio: float) -> float:
-    """Clausius-Mossotti factor beta = (eps_p - eps)/(eps_p + 2 eps) (paper, Sect. III)."""
-    return (eps_ratio - 1.0) / (eps_ratio + 2.0)
+from .dielectric import beta_from_eps_ratio
 
 
 def _log_factorials(n_max: int) -> np.ndarray:
@@ -108,7 +104,7 @@ def multipole_coefficients(s: float, eps_ratio: float, m: int, n_terms: int):
 def dipole_series(s: float, eps_ratio: float, m: int, n_terms: int) -> tuple[float, float]:
     """Dipole p of each sphere (units of the isolated dipole) and dp/ds with n_terms multipoles."""
     coeff, dcoeff = multipole_coefficients(s, eps_ratio, m, n_terms)
-    beta = beta_of(eps_ratio)
+    beta = beta_from_eps_ratio(eps_ratio)
     return coeff[0] / beta, dcoeff[0] / beta
 
 
@@ -156,7 +152,7 @@ def dipole_series_sweep(s_values, eps_ratio: float, m: int, n_terms: int):
     per separation. Returns (p, dp_ds), arrays shaped like s_values.
     """
     s_values = np.asarray(s_values, dtype=np.float64)
-    beta = beta_of(eps_ratio)
+    beta = beta_from_eps_ratio(eps_ratio)
     rhs = _rhs(m, n_terms)
     p = np.empty(s_values.shape)
     dp = np.empty(s_values.shape)

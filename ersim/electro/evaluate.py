@@ -22,27 +22,17 @@ part included); its yx component gives eta_xF (physics.md).
 
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
-from ersim.geometry import validate_lattice, validate_positions
+from ersim.geometry import check_pair_separations, pairs_within, validate_lattice, validate_positions
+from ersim.runtime import single_threaded_blas
 
 from . import _ewald_kernels as _k
-from .ewald import (
-    DEFAULT_ACCURACY,
-    EwaldParameters,
-    _far_field_forces,
-    _lattice_sums,
-    _max_wrapped_separation,
-    _propagator,
-    _sorted_lattice_points,
-    _workspace,
-    beta_from_eps_ratio,
-    ewald_parameters,
-)
+from .dielectric import beta_from_eps_ratio
+from .ewald import DEFAULT_ACCURACY, EwaldParameters, ewald_parameters, ewald_workspace
 
 #: Pair corrections are applied in full below this centre distance [a] ... The correction decays as s^-8
 #: (induced quadrupoles): Delta p_par(10) = 2.5e-8, 5.4e-8, 8.0e-8 and Delta p_par(12) = 5.8e-9, 1.2e-8, 1.9e-8
@@ -117,55 +107,9 @@ def pair_dipole_correction(s, eps_ratio):
     return tuple(np.asarray(x, dtype=np.float64) - np.asarray(y, dtype=np.float64) for x, y in zip(exact, far))
 
 
-def _pair_search(positions, lattice, cutoff):
-    """Pairs and images closer than ``cutoff`` [a] (ersim.geometry.pairs_within convention), numba path."""
-    if lattice is None:
-        eye = np.eye(3)
-        shifts, norms, positive = np.zeros((1, 3)), np.zeros(1), np.zeros(1, dtype=np.bool_)
-        return _k.pairs_within_kernel(positions, eye, eye, False, shifts, norms, positive, cutoff)
-    ints, shifts, norms = _sorted_lattice_points(lattice, cutoff + _max_wrapped_separation(lattice))
-    first = np.where(ints[:, 0] != 0, ints[:, 0], np.where(ints[:, 1] != 0, ints[:, 1], ints[:, 2]))
-    return _k.pairs_within_kernel(
-        positions, lattice, np.linalg.inv(lattice), True, np.ascontiguousarray(shifts), norms, first > 0, cutoff
-    )
-
-
-def _raise_overlap(i, j, distance):
-    """ValueError naming the overlapping pairs (centre distance < 2a)."""
-    bad = np.flatnonzero(distance < 2.0)
-    order = bad[np.argsort(distance[bad])]
-    listed = "; ".join(
-        f"{int(i[k])} and {int(j[k])} (centre distance {distance[k]:.6g}, overlap {2.0 - distance[k]:.3g})"
-        for k in order[:5]
-    )
-    more = f" and {order.size - 5} more" if order.size > 5 else ""
-    raise ValueError(f"spheres overlap: {listed}{more}")
-
-
-#: From this matrix size on the factorisation runs with single-threaded BLAS: on a loaded machine
-#: OpenBLAS threads contend (300 x 300 Cholesky: 0.9 ms single-threaded, up to 0.4 s with 2 busy threads).
-_SINGLE_THREAD_FROM = 120
-_BLAS_CONTROLLER = []
-
-
-def _blas_limit(size: int):
-    """Context limiting BLAS to one thread for matrices of ``size`` >= _SINGLE_THREAD_FROM (threadpoolctl)."""
-    if size < _SINGLE_THREAD_FROM:
-        return contextlib.nullcontext()
-    if not _BLAS_CONTROLLER:
-        try:
-            from threadpoolctl import ThreadpoolController
-        except ImportError:  # optional: without it BLAS keeps its own thread count
-            _BLAS_CONTROLLER.append(None)
-        else:
-            _BLAS_CONTROLLER.append(ThreadpoolController())
-    controller = _BLAS_CONTROLLER[0]
-    return contextlib.nullcontext() if controller is None else controller.limit(limits=1, user_api="blas")
-
-
 def _solve_symmetric(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Solve M x = rhs for the symmetric potential matrix: Cholesky, or LDL^T if M is not positive definite."""
-    with _blas_limit(matrix.shape[0]):
+    with single_threaded_blas(matrix.shape[0]):
         try:
             factor = scipy.linalg.cho_factor(matrix, check_finite=False)
             return scipy.linalg.cho_solve(factor, rhs, check_finite=False)
@@ -251,21 +195,20 @@ def _evaluate(
     if not (2.0 <= taper_start < cutoff):
         raise ValueError(f"near-field taper must satisfy 2 <= start < cutoff, got {taper}")
 
-    pair_i, pair_j, pair_r = _pair_search(positions, lattice, cutoff if near_field else 2.0)
-    pair_s = np.sqrt(np.einsum("ij,ij->i", pair_r, pair_r))
-    if pair_s.size and pair_s.min() < 2.0:
-        _raise_overlap(pair_i, pair_j, pair_s)
+    pairs = pairs_within(positions, lattice, cutoff if near_field else 2.0)
+    check_pair_separations(pairs)
+    pair_i, pair_j, pair_r, pair_s = pairs.i, pairs.j, pairs.r, pairs.distance
 
     params = None
     if lattice is not None:
         params = ewald_parameters(lattice, n, ewald_accuracy, ewald_alpha)
-    workspace = _workspace(positions, _lattice_sums(lattice, params))
-    matrix = _propagator(workspace)
+    workspace = ewald_workspace(positions, lattice, params)
+    matrix = workspace.propagator()
     matrix *= -beta
     matrix[np.diag_indices(3 * n)] += 1.0
     rhs = np.tile(unit_field, n)
     dipoles = _solve_symmetric(matrix, rhs).reshape(n, 3)
-    pair_forces, virial = _far_field_forces(workspace, dipoles)
+    pair_forces, virial = workspace.far_field_forces(dipoles)
 
     n_near = 0
     if near_field and pair_s.size:  # the search above found exactly the pairs inside the cutoff

@@ -38,12 +38,16 @@ import numpy as np
 
 from ersim.geometry import (
     cell_volume,
+    lattice_points,
+    max_wrapped_separation,
+    positive_half,
     reciprocal_lattice,
     validate_lattice,
     validate_positions,
 )
 
 from . import _ewald_kernels as _k
+from .dielectric import beta_from_eps_ratio
 
 #: Default relative accuracy of the Ewald sums (the issue asks for 1e-8 or better). Measured against
 #: 1e-15 sums (tests, monolayer N = 25 and 100): dipoles and energy 1e-12, forces 5e-12, virial 1e-10.
@@ -90,16 +94,6 @@ def _cutoff_factors(accuracy: float) -> tuple[float, float]:
     return xi, kappa
 
 
-def _sorted_lattice_points(basis: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Integer combinations m of the rows of ``basis`` with |m . basis| <= radius, sorted by length.
-
-    Returns (integer triples (P, 3), vectors (P, 3), lengths (P,)).
-    """
-    widths = 1.0 / np.linalg.norm(np.linalg.inv(basis), axis=0)
-    reach = np.floor(radius / widths).astype(np.int64) + 1
-    return _k.lattice_points(np.ascontiguousarray(basis, dtype=np.float64), float(radius), reach)
-
-
 @functools.lru_cache(maxsize=256)
 def _choose_alpha(lattice_key: bytes, n_particles: int, accuracy: float) -> float:
     """Splitting parameter [1/a] minimising the cost model for a (rounded) lattice and particle count.
@@ -113,8 +107,8 @@ def _choose_alpha(lattice_key: bytes, n_particles: int, accuracy: float) -> floa
     n_pairs = n_particles * (n_particles + 1) / 2.0
     alpha_ref = (8.9 / cell_volume(lattice)) ** (1.0 / 3.0)
     candidates = alpha_ref * np.geomspace(0.25, 4.0, 25)
-    _, _, real_norms = _sorted_lattice_points(lattice, xi / candidates.min())
-    _, _, k_norms = _sorted_lattice_points(reciprocal_lattice(lattice), kappa * candidates.max())
+    _, _, real_norms = lattice_points(lattice, xi / candidates.min())
+    _, _, k_norms = lattice_points(reciprocal_lattice(lattice), kappa * candidates.max())
     best_alpha, best_cost = alpha_ref, math.inf
     for alpha in candidates:
         n_images = n_pairs * np.searchsorted(real_norms, xi / alpha)
@@ -156,8 +150,11 @@ def ewald_parameters(
 
 
 @dataclass(frozen=True)
-class _LatticeSums:
-    """Everything the kernels need for one lattice: image shifts, wave vectors and their weights."""
+class LatticeSums:
+    """Everything the kernels need for one lattice: image shifts, wave vectors and their weights.
+
+    Built by lattice_sums (cached per lattice); the arrays are shared between calls and read-only.
+    """
 
     periodic: bool
     lattice: np.ndarray
@@ -179,20 +176,11 @@ class _LatticeSums:
         return (self.lattice, self.inv_lattice, self.periodic, self.shifts, self.shift_norms, self.alpha, self.r_cut)
 
 
-_HALF_CELL_CORNERS = np.array([[i, j, k] for i in (-0.5, 0.5) for j in (-0.5, 0.5) for k in (-0.5, 0.5)])
-
-
-def _max_wrapped_separation(lattice: np.ndarray) -> float:
-    """Upper bound of |f . lattice| for fractional f in [-1/2, 1/2]^3 [a] (the longest half-diagonal)."""
-    corners = _HALF_CELL_CORNERS @ lattice
-    return math.sqrt(float(np.einsum("ij,ij->i", corners, corners).max()))
-
-
-def _lattice_sums(lattice: np.ndarray | None, params: EwaldParameters | None) -> _LatticeSums:
-    """Precompute shifts and wave vectors for ``lattice`` (None: unbounded direct sum)."""
+def lattice_sums(lattice: np.ndarray | None, params: EwaldParameters | None) -> LatticeSums:
+    """Image shifts and wave vectors for a validated ``lattice`` and its ``params`` (None, None: unbounded)."""
     if lattice is None:
         eye = np.eye(3)
-        return _LatticeSums(
+        return LatticeSums(
             periodic=False,
             lattice=eye,
             inv_lattice=eye,
@@ -211,18 +199,21 @@ def _lattice_sums(lattice: np.ndarray | None, params: EwaldParameters | None) ->
 
 
 @functools.lru_cache(maxsize=8)
-def _periodic_sums(lattice_key: bytes, params: EwaldParameters) -> _LatticeSums:
-    """_lattice_sums for the lattice with bytes ``lattice_key``, cached: a fixed cell reuses its setup.
+def _periodic_sums(lattice_key: bytes, params: EwaldParameters) -> LatticeSums:
+    """lattice_sums for the lattice with bytes ``lattice_key``, cached: a fixed cell reuses its setup.
 
     The arrays are shared between calls; nothing may write to them.
     """
     lattice = np.frombuffer(lattice_key).reshape(3, 3).copy()
-    _, shifts, shift_norms = _sorted_lattice_points(lattice, params.r_cut + _max_wrapped_separation(lattice))
+    _, shifts, shift_norms = lattice_points(lattice, params.r_cut + max_wrapped_separation(lattice))
     recip = reciprocal_lattice(lattice)
-    reach = np.floor(params.k_cut / (1.0 / np.linalg.norm(np.linalg.inv(recip), axis=0))).astype(np.int64) + 1
-    k_int, k_vectors, k_weights = _k.half_space_wave_vectors(recip, params.k_cut, reach, params.alpha)
+    k_all, k_vec_all, _ = lattice_points(recip, params.k_cut)
+    half = positive_half(k_all)  # one of each +-k pair, k != 0
+    k_int, k_vectors = np.ascontiguousarray(k_all[half]), np.ascontiguousarray(k_vec_all[half])
+    k2 = np.einsum("ij,ij->i", k_vectors, k_vectors)
     alpha = params.alpha
-    return _LatticeSums(
+    k_weights = np.exp(-k2 / (4.0 * alpha * alpha)) / k2
+    return LatticeSums(
         periodic=True,
         lattice=lattice,
         inv_lattice=np.linalg.inv(lattice),
@@ -239,96 +230,84 @@ def _periodic_sums(lattice_key: bytes, params: EwaldParameters) -> _LatticeSums:
     )
 
 
-@dataclass
-class _Workspace:
-    """Per-configuration data shared by the propagator and the force pass."""
+class EwaldWorkspace:
+    """Real-space pair-images and reciprocal phases of one configuration, shared by the propagator and the
+    force pass (ewald_workspace builds it)."""
 
-    positions: np.ndarray
-    sums: _LatticeSums
-    images: tuple | None  # (a, c, r, radial) from real_space_images, or None if over capacity
-    cos_phase: np.ndarray  # (N, K) cos(k . x_a)
-    sin_phase: np.ndarray
+    def __init__(self, positions: np.ndarray, sums: LatticeSums):
+        self.positions = positions
+        self.sums = sums
+        n = positions.shape[0]
+        # expected image count: pairs times lattice points inside r_cut (shift_norms is sorted)
+        expected = 0.5 * n * (n + 1) * np.searchsorted(sums.shift_norms, sums.r_cut)
+        #: (a, c, r, radial) from real_space_images, or None over capacity (then recomputed per pass)
+        self.images: tuple | None = None
+        if expected < 0.8 * _IMAGE_CAPACITY:
+            capacity = int(min(_IMAGE_CAPACITY, 2.0 * expected + 1024))
+            images = _k.real_space_images(positions, *sums.real_space, capacity)
+            if not (images[0].size and images[0][0] < 0):
+                self.images = images
+        #: (N, K) cos(k . x_a) and sin(k . x_a)
+        self.cos_phase, self.sin_phase = _k.reciprocal_phases(positions, sums.reciprocal, sums.k_int)
 
+    def propagator(self) -> np.ndarray:
+        """The (3N, 3N) Ewald-summed propagator T of the module docstring [a^-3]."""
+        sums = self.sums
+        n = self.positions.shape[0]
+        tensor = np.zeros((3 * n, 3 * n))
+        if self.images is not None:
+            _k.tensor_from_images(*self.images, tensor)
+        else:
+            _k.real_space_tensor(self.positions, *sums.real_space, tensor)
+        if sums.periodic:
+            tensor[np.diag_indices(3 * n)] += sums.self_term
+            if sums.k_vectors.shape[0]:
+                kv, gk = sums.k_vectors, sums.k_weights
+                k_products = np.stack(
+                    [
+                        gk * kv[:, 0] * kv[:, 0],
+                        gk * kv[:, 1] * kv[:, 1],
+                        gk * kv[:, 2] * kv[:, 2],
+                        gk * kv[:, 0] * kv[:, 1],
+                        gk * kv[:, 0] * kv[:, 2],
+                        gk * kv[:, 1] * kv[:, 2],
+                    ]
+                )
+                _k.reciprocal_tensor(self.cos_phase, self.sin_phase, k_products, 8.0 * math.pi / sums.volume, tensor)
+        return tensor
 
-def _workspace(positions: np.ndarray, sums: _LatticeSums) -> _Workspace:
-    """Real-space pair-images and reciprocal phases of ``positions`` for ``sums``."""
-    n = positions.shape[0]
-    # expected image count: pairs times lattice points inside r_cut (shift_norms is sorted)
-    expected = 0.5 * n * (n + 1) * np.searchsorted(sums.shift_norms, sums.r_cut)
-    images = None
-    if expected < 0.8 * _IMAGE_CAPACITY:
-        capacity = int(min(_IMAGE_CAPACITY, 2.0 * expected + 1024))
-        images = _k.real_space_images(
-            positions,
-            *sums.real_space,
-            capacity,
-        )
-        if images[0].size and images[0][0] < 0:
-            images = None
-    cos_phase, sin_phase = _k.reciprocal_phases(positions, sums.reciprocal, sums.k_int)
-    return _Workspace(positions, sums, images, cos_phase, sin_phase)
-
-
-def _propagator(ws: _Workspace) -> np.ndarray:
-    """The (3N, 3N) Ewald-summed propagator T of the module docstring [a^-3]."""
-    sums = ws.sums
-    n = ws.positions.shape[0]
-    tensor = np.zeros((3 * n, 3 * n))
-    if ws.images is not None:
-        _k.tensor_from_images(*ws.images, tensor)
-    else:
-        _k.real_space_tensor(
-            ws.positions,
-            *sums.real_space,
-            tensor,
-        )
-    if sums.periodic:
-        tensor[np.diag_indices(3 * n)] += sums.self_term
-        if sums.k_vectors.shape[0]:
+    def far_field_forces(self, dipoles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pair forces (N, N, 3) (on a due to c and all its images) and virial (3, 3) at fixed ``dipoles``."""
+        sums = self.sums
+        n = self.positions.shape[0]
+        pair_forces = np.zeros((n, n, 3))
+        virial = np.zeros((3, 3))
+        if self.images is not None:
+            _k.forces_from_images(*self.images, dipoles, pair_forces, virial)
+        else:
+            _k.real_space_forces(self.positions, *sums.real_space, dipoles, pair_forces, virial)
+        if sums.periodic and sums.k_vectors.shape[0]:
             kv, gk = sums.k_vectors, sums.k_weights
-            k_products = np.stack(
-                [
-                    gk * kv[:, 0] * kv[:, 0],
-                    gk * kv[:, 1] * kv[:, 1],
-                    gk * kv[:, 2] * kv[:, 2],
-                    gk * kv[:, 0] * kv[:, 1],
-                    gk * kv[:, 0] * kv[:, 2],
-                    gk * kv[:, 1] * kv[:, 2],
-                ]
+            k_dot_sin, k_dot_cos, d_phi = _k.reciprocal_structure(
+                dipoles, self.cos_phase, self.sin_phase, kv, gk, sums.alpha
             )
-            _k.reciprocal_tensor(ws.cos_phase, ws.sin_phase, k_products, 8.0 * math.pi / sums.volume, tensor)
-    return tensor
+            _k.reciprocal_pair_forces(
+                k_dot_sin,
+                k_dot_cos,
+                np.ascontiguousarray((kv * gk[:, None]).T),
+                8.0 * math.pi / (3.0 * sums.volume),
+                pair_forces,
+            )
+            d_phi *= 8.0 * math.pi / sums.volume
+            virial -= d_phi.T / 6.0
+        return pair_forces, virial
 
 
-def _far_field_forces(ws: _Workspace, dipoles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pair forces (N, N, 3) (on a due to c and all its images) and virial (3, 3) at fixed dipoles."""
-    sums = ws.sums
-    n = ws.positions.shape[0]
-    pair_forces = np.zeros((n, n, 3))
-    virial = np.zeros((3, 3))
-    if ws.images is not None:
-        _k.forces_from_images(*ws.images, dipoles, pair_forces, virial)
-    else:
-        _k.real_space_forces(
-            ws.positions,
-            *sums.real_space,
-            dipoles,
-            pair_forces,
-            virial,
-        )
-    if sums.periodic and sums.k_vectors.shape[0]:
-        kv, gk = sums.k_vectors, sums.k_weights
-        k_dot_sin, k_dot_cos, d_phi = _k.reciprocal_structure(dipoles, ws.cos_phase, ws.sin_phase, kv, gk, sums.alpha)
-        _k.reciprocal_pair_forces(
-            k_dot_sin,
-            k_dot_cos,
-            np.ascontiguousarray((kv * gk[:, None]).T),
-            8.0 * math.pi / (3.0 * sums.volume),
-            pair_forces,
-        )
-        d_phi *= 8.0 * math.pi / sums.volume
-        virial -= d_phi.T / 6.0
-    return pair_forces, virial
+def ewald_workspace(
+    positions: np.ndarray, lattice: np.ndarray | None, params: EwaldParameters | None
+) -> EwaldWorkspace:
+    """EwaldWorkspace of validated ``positions`` (N, 3) [a] in ``lattice`` (None: unbounded) with ``params``."""
+    return EwaldWorkspace(positions, lattice_sums(lattice, params))
 
 
 def _validated_lattice_and_positions(positions, lattice):
@@ -346,27 +325,7 @@ def dipole_propagator(positions, lattice, params: EwaldParameters | None = None)
     positions, lattice = _validated_lattice_and_positions(positions, lattice)
     if lattice is not None and params is None:
         params = ewald_parameters(lattice, positions.shape[0])
-    return _propagator(_workspace(positions, _lattice_sums(lattice, params)))
-
-
-def beta_from_eps_ratio(eps_ratio) -> float:
-    """Clausius-Mossotti factor beta = (eps_p/eps - 1) / (eps_p/eps + 2) (physics.md, "System").
-
-    Raises ValueError unless eps_ratio is a finite number > 0; eps_ratio = 1 (beta = 0: the spheres are
-    not polarised) is also refused.
-    """
-    try:
-        ratio = float(eps_ratio)
-    except (TypeError, ValueError):
-        raise ValueError(f"eps_ratio must be a number eps_p/eps > 0, got {eps_ratio!r}") from None
-    if not math.isfinite(ratio) or ratio <= 0.0:
-        raise ValueError(f"eps_ratio = eps_p/eps must be finite and > 0, got {eps_ratio!r}")
-    if ratio == 1.0:
-        raise ValueError(
-            "eps_ratio = 1: the particles have the permittivity of the fluid (beta = 0), so they are not "
-            "polarised and feel no electrostatic force"
-        )
-    return (ratio - 1.0) / (ratio + 2.0)
+    return ewald_workspace(positions, lattice, params).propagator()
 
 
 def dipole_potential_matrix(positions, lattice, eps_ratio, params: EwaldParameters | None = None) -> np.ndarray:
@@ -393,4 +352,4 @@ def far_field_forces(positions, lattice, dipoles, params: EwaldParameters | None
         raise ValueError(f"dipoles must have the shape of positions {positions.shape}, got {dipoles.shape}")
     if lattice is not None and params is None:
         params = ewald_parameters(lattice, positions.shape[0])
-    return _far_field_forces(_workspace(positions, _lattice_sums(lattice, params)), dipoles)
+    return ewald_workspace(positions, lattice, params).far_field_forces(dipoles)

@@ -54,7 +54,6 @@ Build time from an empty cache, one core, measured on the shared 2-core machine 
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import tempfile
@@ -63,15 +62,10 @@ import warnings
 
 import numpy as np
 
-from ..runtime import cache_dir
+from ..runtime import cache_dir, single_threaded_blas
 from . import _two_sphere_series as series
 from ._two_sphere_kernels import far_field_response, lookup_response
-from .ewald import beta_from_eps_ratio
-
-try:  # single-threaded BLAS: the many small solves of a table build are slowed down by thread contention
-    from threadpoolctl import threadpool_limits
-except ImportError:  # pragma: no cover - optional
-    threadpool_limits = None
+from .dielectric import beta_from_eps_ratio
 
 #: Version of the cached table format and numerics; bump when either changes.
 TABLE_VERSION = 4
@@ -118,13 +112,6 @@ def _validate_separation(s) -> np.ndarray:
     return np.maximum(arr, 2.0)
 
 
-def _blas_single_thread():
-    """Context limiting BLAS to one thread when threadpoolctl is available."""
-    if threadpool_limits is None:
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
-
-
 def grid_offset(eps_ratio: float) -> float:
     """Offset delta of the table variable u = log(s - 2 + delta): DELTA_MAX, reduced as 10 / max(eps, 1/eps)
     beyond a contrast of 10, because the near-contact structure of p(s) narrows as the contrast grows."""
@@ -137,7 +124,7 @@ class _DipoleTable:
 
     def __init__(self, eps_ratio: float, nodes: np.ndarray, n_terms: np.ndarray):
         self.eps_ratio = eps_ratio
-        self.beta = series.beta_of(eps_ratio)
+        self.beta = beta_from_eps_ratio(eps_ratio)
         self.delta = grid_offset(eps_ratio)
         self.u_first = math.log(self.delta)
         self.nodes = np.ascontiguousarray(nodes)
@@ -163,13 +150,13 @@ class _DipoleTable:
         ones next to contact, are all solved with L_c multipoles by the preconditioned sweep
         (_two_sphere_series.dipole_series_sweep). L_c suffices there: the series converges faster with the gap.
         """
-        beta = series.beta_of(eps_ratio)
+        beta = beta_from_eps_ratio(eps_ratio)
         delta = grid_offset(eps_ratio)
         s_nodes = cls.grid(delta)
         values = np.empty((s_nodes.size, 2))
         slopes = np.empty((s_nodes.size, 2))
         n_terms = np.empty((s_nodes.size, 2), dtype=np.int64)
-        with _blas_single_thread():
+        with single_threaded_blas():
             for m in (0, 1):
                 n_contact = series.converged_dipole(2.0, eps_ratio, m)[2]
                 start = series.N_TERMS_MIN
@@ -289,7 +276,7 @@ def pair_dipole_response_far_field(s, eps_ratio):
     Returns:
         (p_par, p_perp, dp_par_ds, dp_perp_ds), arrays shaped like s, units of 4 pi eps a^3 beta E.
     """
-    beta = series.beta_of(_validate_eps_ratio(eps_ratio, exact=False))
+    beta = beta_from_eps_ratio(_validate_eps_ratio(eps_ratio, exact=False))
     arr = _validate_separation(s)
     b = beta / arr**3
     db_ds = -3.0 * b / arr
@@ -309,7 +296,7 @@ def pair_dipole_response_series(s: float, eps_ratio: float):
     """
     eps_value = _validate_eps_ratio(eps_ratio, exact=True)
     s_value = float(_validate_separation(float(s)))
-    with _blas_single_thread():
+    with single_threaded_blas():
         p_par, dp_par, n_par = series.converged_dipole(s_value, eps_value, 0)
         p_perp, dp_perp, n_perp = series.converged_dipole(s_value, eps_value, 1)
     return p_par, p_perp, dp_par, dp_perp, n_par, n_perp
@@ -318,7 +305,7 @@ def pair_dipole_response_series(s: float, eps_ratio: float):
 def force_functions_from_response(s, eps_ratio, p_par, p_perp, dp_par_ds, dp_perp_ds):
     """Paper Eq. 34 force functions from a pair response: f_par = -s^4 p_par'/(6 beta),
     f_perp = s^4 p_perp'/(3 beta), f_r = s^3 (p_par - p_perp)/(3 beta) (derivation: module docstring)."""
-    beta = series.beta_of(float(eps_ratio))
+    beta = beta_from_eps_ratio(float(eps_ratio))
     s = np.asarray(s, dtype=np.float64)
     f_par = -(s**4) * dp_par_ds / (6.0 * beta)
     f_perp = s**4 * dp_perp_ds / (3.0 * beta)

@@ -350,22 +350,6 @@ def test_cubic_cell_axis_permutation(near_field):
     assert rot.energy == pytest.approx(res.energy, rel=1e-12)
 
 
-@pytest.mark.parametrize("config", list(CONFIGS))
-def test_pair_search_matches_geometry(config):
-    """The numba near-field pair search returns exactly ersim.geometry.pairs_within's pairs and vectors."""
-    from ersim.geometry import pairs_within
-
-    pos, lattice, _ = CONFIGS[config]()
-    i, j, r = evaluate_module._pair_search(pos, lattice, 6.5)
-    ref = pairs_within(pos, lattice, 6.5)
-    ours = sorted(zip(i.tolist(), j.tolist(), np.round(r, 9).tolist()))
-    theirs = sorted(zip(ref.i.tolist(), ref.j.tolist(), np.round(ref.r, 9).tolist()))
-    assert len(ours) == len(theirs) > 0
-    for a, b in zip(ours, theirs):
-        assert a[:2] == b[:2]
-        np.testing.assert_allclose(a[2], b[2], atol=1e-8)
-
-
 def test_forces_near_contact_many_body():
     """Four spheres, one pair at gap 0.01, eps_p/eps = 10: forces = -dW/dx with the exact near field
     (central differences h = 1e-6, 1e-7 of max |F|; measured 2e-10 at eps 40)."""

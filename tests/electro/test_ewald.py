@@ -196,15 +196,15 @@ def test_recomputing_path_equals_stored_images(monkeypatch):
     pos = random_monolayer(10, lattice, seed=3)
     dip = np.random.default_rng(2).normal(size=(10, 3))
     params = ewald.ewald_parameters(lattice, 10)
-    stored = ewald._workspace(pos, ewald._lattice_sums(lattice, params))
+    stored = ewald.ewald_workspace(pos, lattice, params)
     assert stored.images is not None
-    reference = (ewald._propagator(stored), *ewald._far_field_forces(stored, dip))
+    reference = (stored.propagator(), *stored.far_field_forces(dip))
     monkeypatch.setattr(ewald, "_IMAGE_CAPACITY", 10)
-    recomputed = ewald._workspace(pos, ewald._lattice_sums(lattice, params))
+    recomputed = ewald.ewald_workspace(pos, lattice, params)
     assert recomputed.images is None
-    for got, want in zip((ewald._propagator(recomputed), *ewald._far_field_forces(recomputed, dip)), reference):
+    for got, want in zip((recomputed.propagator(), *recomputed.far_field_forces(dip)), reference):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * np.abs(want).max())
-    sums = ewald._lattice_sums(lattice, params)
+    sums = ewald.lattice_sums(lattice, params)
     flag, _, r, _ = kernels.real_space_images(
         pos, sums.lattice, sums.inv_lattice, True, sums.shifts, sums.shift_norms, sums.alpha, sums.r_cut, 5
     )

@@ -9,12 +9,14 @@ import pytest
 
 from ersim.electro import _two_sphere_series as series
 from ersim.electro import two_sphere as ts
+from ersim.electro.dielectric import beta_from_eps_ratio
+from ersim.runtime import single_threaded_blas
 
 
 @pytest.fixture(autouse=True)
 def _single_thread_blas():
     """Dense solves of a few hundred unknowns: BLAS threads only add contention on a shared machine."""
-    with ts._blas_single_thread():
+    with single_threaded_blas():
         yield
 
 
@@ -23,7 +25,7 @@ def point_dipole_pair(s: float, eps_ratio: float, field: np.ndarray) -> np.ndarr
 
     p_i = e + beta s^-3 (3 d d - I) p_j with d = e_z: the field of a point dipole, no closed form used.
     """
-    beta = series.beta_of(eps_ratio)
+    beta = beta_from_eps_ratio(eps_ratio)
     d = np.array([0.0, 0.0, 1.0])
     propagator = beta * (3.0 * np.outer(d, d) - np.eye(3)) / s**3
     system = np.block([[np.eye(3), -propagator], [-propagator, np.eye(3)]])
@@ -126,7 +128,7 @@ def test_response_goes_to_far_field_at_large_separation():
     """Beyond the table the far field is returned; the excess decays as s^-8 with the quadrupole-coupling
     coefficients 9 beta alpha_2 (parallel) and 3 beta alpha_2 (perpendicular), alpha_2 = 2(eps-1)/(2 eps+3)."""
     eps_ratio = 4.0
-    beta = series.beta_of(eps_ratio)
+    beta = beta_from_eps_ratio(eps_ratio)
     alpha_2 = 2.0 * (eps_ratio - 1.0) / (2.0 * eps_ratio + 3.0)
     s = np.array([30.0, 40.0, 55.0])
     exact = np.array(ts.pair_dipole_response(s, eps_ratio))
@@ -282,7 +284,7 @@ def test_maxwell_stress_force_equals_energy_derivative(eps_ratio, s):
     traction = field * e_n[:, None] - 0.5 * np.sum(field**2, axis=1)[:, None] * normal
     force_stress = np.sum(traction * area[:, None], axis=0)
 
-    beta = series.beta_of(eps_ratio)
+    beta = beta_from_eps_ratio(eps_ratio)
     p_par, p_perp, dp_par, dp_perp = ts.pair_dipole_response_series(s, eps_ratio)[:4]
     f_par, f_perp, f_r = ts.force_functions_from_response(s, eps_ratio, p_par, p_perp, dp_par, dp_perp)
     unit = 12 * np.pi * beta**2 / s**4
@@ -364,7 +366,7 @@ def test_table_i():
 
 def test_far_field_force_functions_closed_form():
     eps_ratio, s = 10.0, np.array([2.0, 2.7, 5.0])
-    b = series.beta_of(eps_ratio) / s**3
+    b = beta_from_eps_ratio(eps_ratio) / s**3
     f_par, f_perp, f_r = ts.two_sphere_force_functions(s, eps_ratio, near_field=False)
     assert np.allclose(f_par, 1 / (1 - 2 * b) ** 2, rtol=1e-14)
     assert np.allclose(f_perp, 1 / (1 + b) ** 2, rtol=1e-14)
