@@ -11,7 +11,7 @@ import json
 import os
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import httpx
 
@@ -122,7 +122,13 @@ def run(args: argparse.Namespace, client: ErsimClient) -> int:
         return 0 if not args.wait or job["status"] == "completed" else 1
     if args.command == "sweep":
         base = _load_config(args.base) if args.base else {}
-        near_field = {"on": True, "off": False, "both": "both", None: None}[args.near_field]
+        choices: dict[str | None, bool | Literal["both"] | None] = {
+            "on": True,
+            "off": False,
+            "both": "both",
+            None: None,
+        }
+        near_field = choices[args.near_field]
         sweep = client.create_sweep(base, args.mason, near_field=near_field, priority=args.priority, name=args.name)
         if args.wait:
             jobs = _wait_all(client, [job["id"] for job in sweep["jobs"]], 2.0, None)

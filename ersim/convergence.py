@@ -59,7 +59,7 @@ def study_variants(
     contact_gaps: list[float],
     durations: list[float],
     sizes: list[int],
-    fixed_steps: list[float] = (),
+    fixed_steps: tuple[float, ...] | list[float] = (),
 ) -> list[Variant]:
     """Baseline (first value of every list, ``base`` otherwise) plus one variant per further value,
     and one explicit-Euler variant per ``fixed_steps`` value."""

@@ -151,10 +151,12 @@ class ShearedCellIntegrator:
     def _advance_euler(self, state: IntegratorState, t_stop: float) -> IntegratorState:
         """Fixed explicit Euler steps of ``fixed_step`` until ``t_stop`` exactly (the last one shortened)."""
         s = self.settings
+        step = s.fixed_step
+        assert step is not None  # advance() dispatches here only for a fixed step
         while state.time < t_stop:
             remaining = t_stop - state.time
-            landing = s.fixed_step >= remaining * (1.0 - LANDING_SLACK)
-            dt = remaining if landing else s.fixed_step
+            landing = step >= remaining * (1.0 - LANDING_SLACK)
+            dt = remaining if landing else step
             positions, strain, elapsed = state.positions, state.strain, 0.0
             while elapsed < dt * (1.0 - LANDING_SLACK):  # halves only where a trial overlaps too deeply
                 sub = dt - elapsed
@@ -180,11 +182,11 @@ class ShearedCellIntegrator:
                 strain=strain,
                 time=t_stop if landing else state.time + dt,
                 step=state.step + 1,
-                dt=s.fixed_step,
+                dt=step,
             )
         return state
 
-    def _heun(self, positions: np.ndarray, strain: float, dt: float):
+    def _heun(self, positions: np.ndarray, strain: float, dt: float) -> tuple[np.ndarray, float, float]:
         """One Heun step; returns (positions, reduced strain, error estimate [a]; inf: rejected)."""
         k1 = self.velocity(positions, strain)
         strain_end = strain + self.shear_rate * dt

@@ -44,14 +44,16 @@ class MonolayerModel:
     def lattice(self, strain: float) -> np.ndarray:
         return sheared_lattice(self.lx, self.ly, self.lz, strain)
 
-    def _electrostatics(self, positions: np.ndarray, lattice: np.ndarray):
+    def _electrostatics(self, positions: np.ndarray, lattice: np.ndarray) -> electro.ElectrostaticResult | None:
         if not self.config.has_field:
             return None
         return electro.evaluate(
             positions, lattice, self.config.eps_ratio, field=FIELD_DIRECTION, near_field=self.config.near_field
         )
 
-    def _hydrodynamics(self, positions: np.ndarray, lattice: np.ndarray, es):
+    def _hydrodynamics(
+        self, positions: np.ndarray, lattice: np.ndarray, es: electro.ElectrostaticResult | None
+    ) -> hydro.HydroSolution:
         forces = None if es is None else es.forces * self.inverse_mason
         return hydro.solve(positions, lattice, forces=forces, shear_rate=self.shear_rate)
 

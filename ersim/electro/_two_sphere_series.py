@@ -31,7 +31,10 @@ in s gives (D_alpha^-1 + S) y' = -S' y with S'_kn = -(n+k+1) S_kn / s, solved wi
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+import numpy.typing as npt
 from scipy.linalg import lapack
 
 from ._two_sphere_kernels import twin_multipole_matrix
@@ -73,7 +76,7 @@ def _ds_product(matrix: np.ndarray, s: float, eps_ratio: float, y: np.ndarray) -
     return -((order + 1.0) * s_y + s_ny) / s
 
 
-def _factorise(matrix: np.ndarray, s: float, m: int):
+def _factorise(matrix: np.ndarray, s: float, m: int) -> Callable[[np.ndarray], np.ndarray]:
     """Symmetric-indefinite (Bunch-Kaufman) factors of matrix, as a function applying its inverse."""
     factors, pivots, info = lapack.dsytrf(matrix, lower=1)
     if info != 0:
@@ -88,7 +91,7 @@ def _rhs(m: int, n_terms: int) -> np.ndarray:
     return rhs
 
 
-def multipole_coefficients(s: float, eps_ratio: float, m: int, n_terms: int):
+def multipole_coefficients(s: float, eps_ratio: float, m: int, n_terms: int) -> tuple[np.ndarray, np.ndarray]:
     """Exterior coefficients A_n (n = 1 ... n_terms) of sphere 1 and dA_n/ds, for g = -1 (unit applied field).
 
     Returns (A, dA_ds), each of shape (n_terms,); B_n = (-1)^(n+1) A_n for sphere 2.
@@ -117,7 +120,7 @@ N_TERMS_MIN = 8
 N_TERMS_MAX = 6000
 
 
-def converged_dipole(s: float, eps_ratio: float, m: int, n_start: int = N_TERMS_MIN):
+def converged_dipole(s: float, eps_ratio: float, m: int, n_start: int = N_TERMS_MIN) -> tuple[float, float, int]:
     """Dipole and dp/ds converged by the truncation rule above; returns (p, dp_ds, n_terms used).
 
     Raises RuntimeError when N_TERMS_MAX multipoles do not meet the rule.
@@ -142,7 +145,9 @@ SWEEP_RTOL = 1e-15
 SWEEP_MAX_ITERATIONS = 25
 
 
-def dipole_series_sweep(s_values, eps_ratio: float, m: int, n_terms: int):
+def dipole_series_sweep(
+    s_values: npt.ArrayLike, eps_ratio: float, m: int, n_terms: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Dipole p and dp/ds at each of the close separations s_values (ascending), all with n_terms multipoles.
 
     Near contact the systems of neighbouring separations differ little, so each is solved by GMRES
@@ -174,7 +179,9 @@ def dipole_series_sweep(s_values, eps_ratio: float, m: int, n_terms: int):
     return p, dp
 
 
-def _preconditioned_gmres(matrix: np.ndarray, rhs: np.ndarray, preconditioner):
+def _preconditioned_gmres(
+    matrix: np.ndarray, rhs: np.ndarray, preconditioner: Callable[[np.ndarray], np.ndarray]
+) -> np.ndarray | None:
     """Solution of matrix x = rhs by right-preconditioned GMRES (no restart), or None if it needs more than
     SWEEP_MAX_ITERATIONS iterations to reach the relative residual SWEEP_RTOL."""
     n = rhs.size

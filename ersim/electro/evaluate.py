@@ -22,15 +22,18 @@ part included); its yx component gives eta_xF (physics.md).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import scipy.linalg
 
 from ersim.geometry import check_pair_separations, pairs_within, validate_lattice, validate_positions
 from ersim.runtime import single_threaded_blas
 
 from . import _ewald_kernels as _k
+from . import two_sphere
 from .dielectric import beta_from_eps_ratio
 from .ewald import DEFAULT_ACCURACY, EwaldParameters, ewald_parameters, ewald_workspace
 
@@ -64,7 +67,7 @@ class ElectrostaticResult:
     n_near_pairs: int
 
 
-def _validated_field(field) -> np.ndarray:
+def _validated_field(field: npt.ArrayLike) -> np.ndarray:
     """Unit vector along ``field`` (any non-zero finite 3-vector)."""
     arr = np.asarray(field, dtype=np.float64)
     if arr.shape != (3,):
@@ -77,7 +80,7 @@ def _validated_field(field) -> np.ndarray:
     return arr / norm
 
 
-def _is_unit_ratio(eps_ratio) -> bool:
+def _is_unit_ratio(eps_ratio: float) -> bool:
     """True if eps_ratio converts to the float 1.0 (unpolarised spheres)."""
     try:
         return float(eps_ratio) == 1.0
@@ -94,17 +97,20 @@ def _switch(s: np.ndarray, start: float, stop: float) -> tuple[np.ndarray, np.nd
     return h, dh
 
 
-def pair_dipole_correction(s, eps_ratio):
+#: A pair correction: (s (P,), eps_ratio) -> (dp_par, dp_perp, d dp_par/ds, d dp_perp/ds), each (P,).
+PairCorrection = Callable[[np.ndarray, float], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+
+
+def pair_dipole_correction(s: np.ndarray, eps_ratio: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Near-field correction C_2B - C_2B_inf of an equal pair: exact minus dipole-level response.
 
     ``s`` (P,) centre distances r/a >= 2. Returns (dp_par, dp_perp, d dp_par/ds, d dp_perp/ds), each (P,), in
     units of the isolated dipole (per sphere), from ersim.electro.two_sphere (engineer C).
     """
-    from . import two_sphere
-
     exact = two_sphere.pair_dipole_response(s, eps_ratio)
     far = two_sphere.pair_dipole_response_far_field(s, eps_ratio)
-    return tuple(np.asarray(x, dtype=np.float64) - np.asarray(y, dtype=np.float64) for x, y in zip(exact, far))
+    dp_par, dp_perp, ddp_par, ddp_perp = (np.asarray(x, dtype=np.float64) - y for x, y in zip(exact, far))
+    return dp_par, dp_perp, ddp_par, ddp_perp
 
 
 def _solve_symmetric(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
@@ -122,11 +128,11 @@ def _solve_symmetric(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 
 
 def evaluate(
-    positions,
-    lattice,
-    eps_ratio,
-    field=(0.0, 1.0, 0.0),
-    near_field=True,
+    positions: npt.ArrayLike,
+    lattice: npt.ArrayLike | None,
+    eps_ratio: float,
+    field: npt.ArrayLike = (0.0, 1.0, 0.0),
+    near_field: bool = True,
     *,
     allow_unpolarised: bool = False,
     ewald_accuracy: float = DEFAULT_ACCURACY,
@@ -158,17 +164,17 @@ def evaluate(
 
 
 def _evaluate(
-    positions,
-    lattice,
-    eps_ratio,
-    field,
-    near_field,
+    positions: npt.ArrayLike,
+    lattice: npt.ArrayLike | None,
+    eps_ratio: float,
+    field: npt.ArrayLike,
+    near_field: bool,
     *,
-    allow_unpolarised,
-    ewald_accuracy,
-    ewald_alpha,
-    correction,
-    taper=(NEAR_FIELD_TAPER_START, NEAR_FIELD_CUTOFF),
+    allow_unpolarised: bool,
+    ewald_accuracy: float,
+    ewald_alpha: float | None,
+    correction: PairCorrection,
+    taper: tuple[float, float] = (NEAR_FIELD_TAPER_START, NEAR_FIELD_CUTOFF),
 ) -> ElectrostaticResult:
     """evaluate() with the pair-correction function ``correction(s, eps_ratio) -> (dp_par, dp_perp, d/ds ...)``.
 

@@ -32,9 +32,11 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from ersim.geometry import (
     cell_volume,
@@ -75,7 +77,7 @@ class EwaldParameters:
     accuracy: float
 
 
-def _tail_root(fun, target: float, lo: float, hi: float) -> float:
+def _tail_root(fun: Callable[[float], float], target: float, lo: float, hi: float) -> float:
     """Smallest x in [lo, hi] with the decreasing fun(x) <= target (bisection)."""
     for _ in range(80):
         mid = 0.5 * (lo + hi)
@@ -310,12 +312,16 @@ def ewald_workspace(
     return EwaldWorkspace(positions, lattice_sums(lattice, params))
 
 
-def _validated_lattice_and_positions(positions, lattice):
+def _validated_lattice_and_positions(
+    positions: npt.ArrayLike, lattice: npt.ArrayLike | None
+) -> tuple[np.ndarray, np.ndarray | None]:
     """(positions (N, 3), lattice (3, 3) or None) validated by ersim.geometry (ValueError naming the problem)."""
     return validate_positions(positions), validate_lattice(lattice)
 
 
-def dipole_propagator(positions, lattice, params: EwaldParameters | None = None) -> np.ndarray:
+def dipole_propagator(
+    positions: npt.ArrayLike, lattice: npt.ArrayLike | None, params: EwaldParameters | None = None
+) -> np.ndarray:
     """Ewald-summed dipole propagator T (3N, 3N) [a^-3] between all particles and images (module docstring).
 
     ``positions`` (N, 3) [a]; ``lattice`` (3, 3) rows [a] or None (unbounded); ``params`` None chooses them
@@ -328,7 +334,9 @@ def dipole_propagator(positions, lattice, params: EwaldParameters | None = None)
     return ewald_workspace(positions, lattice, params).propagator()
 
 
-def dipole_potential_matrix(positions, lattice, eps_ratio, params: EwaldParameters | None = None) -> np.ndarray:
+def dipole_potential_matrix(
+    positions: npt.ArrayLike, lattice: npt.ArrayLike | None, eps_ratio: float, params: EwaldParameters | None = None
+) -> np.ndarray:
     """Dimensionless far-field potential matrix M = I - beta T (3N, 3N) (paper Eq. 26 times 4 pi eps a^3 beta).
 
     ``eps_ratio`` = eps_p/eps; other arguments as in dipole_propagator. S = M^-1 . e gives the induced dipoles
@@ -339,7 +347,12 @@ def dipole_potential_matrix(positions, lattice, eps_ratio, params: EwaldParamete
     return np.eye(tensor.shape[0]) - beta * tensor
 
 
-def far_field_forces(positions, lattice, dipoles, params: EwaldParameters | None = None):
+def far_field_forces(
+    positions: npt.ArrayLike,
+    lattice: npt.ArrayLike | None,
+    dipoles: npt.ArrayLike,
+    params: EwaldParameters | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Far-field pair forces and virial of fixed dipoles (paper Eq. 30; Ewald virial, module docstring).
 
     ``dipoles`` (N, 3) in units of 4 pi eps a^3 beta E. Returns (pair_forces (N, N, 3): force on a due to b

@@ -38,7 +38,7 @@ s = 2.01: 62 ... 210; for s >= 2.2 and for the perpendicular field L <= 41 (for 
 the two orientations swap).
 benchmarks/two_sphere_convergence.py prints the full study.
 
-Table: the exact response is tabulated once per eps ratio (cached as .npz under ersim._cache.cache_dir())
+Table: the exact response is tabulated once per eps ratio (cached as .npz under ersim.runtime.cache_dir())
 as its excess over the far field, Delta p = p - p_far, with the exact d(Delta p)/ds (from the differentiated
 linear system) at nodes uniform in u = log(s - 2 + delta), delta = grid_offset(eps_ratio) <= 1e-3, step
 U_STEP, from contact to s = S_MAX. Each interval is interpolated by the cubic Hermite polynomial in s next to
@@ -59,8 +59,10 @@ import os
 import tempfile
 import threading
 import warnings
+from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 from ..runtime import cache_dir, single_threaded_blas
 from . import _two_sphere_series as series
@@ -89,7 +91,7 @@ _TABLES: dict[float, _DipoleTable] = {}
 _TABLES_LOCK = threading.Lock()
 
 
-def _validate_eps_ratio(eps_ratio, exact: bool) -> float:
+def _validate_eps_ratio(eps_ratio: float, exact: bool) -> float:
     """Return eps_ratio as float; ValueError for non-finite, non-positive, unit or (exact) out-of-range values."""
     beta_from_eps_ratio(eps_ratio)  # the checks shared with the far field
     value = float(eps_ratio)
@@ -102,7 +104,7 @@ def _validate_eps_ratio(eps_ratio, exact: bool) -> float:
     return value
 
 
-def _validate_separation(s) -> np.ndarray:
+def _validate_separation(s: npt.ArrayLike) -> np.ndarray:
     """Return s as a float64 array (contact rounding clipped to 2); ValueError for NaN or overlap (s < 2)."""
     arr = np.asarray(s, dtype=np.float64)
     if not np.isfinite(arr).all():
@@ -189,7 +191,7 @@ class _DipoleTable:
 
     # -- cache -----------------------------------------------------------------------------------
     @staticmethod
-    def path(eps_ratio: float):
+    def path(eps_ratio: float) -> Path:
         """Cache file of the table for eps_ratio (keyed by TABLE_VERSION and the exact eps_ratio)."""
         return cache_dir() / f"two_sphere_dipole_v{TABLE_VERSION}_eps{eps_ratio:.17g}.npz"
 
@@ -244,7 +246,7 @@ def _table(eps_ratio: float) -> _DipoleTable:
     return table
 
 
-def pair_dipole_response(s, eps_ratio):
+def pair_dipole_response(s: npt.ArrayLike, eps_ratio: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Exact dipole of each sphere of an equal pair, field parallel / perpendicular to the line of centres.
 
     From the cached, interpolated twin-multipole table (module docstring; Jeffrey 1973). Units: the isolated
@@ -260,10 +262,13 @@ def pair_dipole_response(s, eps_ratio):
     eps_value = _validate_eps_ratio(eps_ratio, exact=True)
     arr = _validate_separation(s)
     out = _table(eps_value)(np.ascontiguousarray(arr.ravel()))
-    return tuple(out[:, c].reshape(arr.shape) for c in range(4))
+    p_par, p_perp, dp_par, dp_perp = (out[:, c].reshape(arr.shape) for c in range(4))
+    return p_par, p_perp, dp_par, dp_perp
 
 
-def pair_dipole_response_far_field(s, eps_ratio):
+def pair_dipole_response_far_field(
+    s: npt.ArrayLike, eps_ratio: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Far-field pair response: two point dipoles with mutual induction.
 
     Each point dipole P = 4 pi eps a^3 beta (E + field of the other), which for the two orientations gives
@@ -285,7 +290,7 @@ def pair_dipole_response_far_field(s, eps_ratio):
     return p_par, p_perp, 2.0 * db_ds * p_par**2, -db_ds * p_perp**2
 
 
-def pair_dipole_response_series(s: float, eps_ratio: float):
+def pair_dipole_response_series(s: float, eps_ratio: float) -> tuple[float, float, float, float, int, int]:
     """Exact pair response at one separation directly from the converged twin-multipole series (no table).
 
     Truncation rule (_two_sphere_series.converged_dipole): the number of multipoles grows by 1.5 until
@@ -302,7 +307,14 @@ def pair_dipole_response_series(s: float, eps_ratio: float):
     return p_par, p_perp, dp_par, dp_perp, n_par, n_perp
 
 
-def force_functions_from_response(s, eps_ratio, p_par, p_perp, dp_par_ds, dp_perp_ds):
+def force_functions_from_response(
+    s: npt.ArrayLike,
+    eps_ratio: float,
+    p_par: np.ndarray,
+    p_perp: np.ndarray,
+    dp_par_ds: np.ndarray,
+    dp_perp_ds: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Paper Eq. 34 force functions from a pair response: f_par = -s^4 p_par'/(6 beta),
     f_perp = s^4 p_perp'/(3 beta), f_r = s^3 (p_par - p_perp)/(3 beta) (derivation: module docstring)."""
     beta = beta_from_eps_ratio(float(eps_ratio))
@@ -313,7 +325,9 @@ def force_functions_from_response(s, eps_ratio, p_par, p_perp, dp_par_ds, dp_per
     return f_par, f_perp, f_r
 
 
-def two_sphere_force_functions(r_over_a, eps_ratio, near_field=True):
+def two_sphere_force_functions(
+    r_over_a: npt.ArrayLike, eps_ratio: float, near_field: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Two-sphere electrostatic force functions (f_par, f_perp, f_r) of paper Eq. 34.
 
     F = 12 pi eps a^2 (beta E)^2 (a/r)^4 [(2 f_par cos^2 th - f_perp sin^2 th) e_r + f_r sin 2th e_th]

@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from . import kernels
 
@@ -25,7 +26,7 @@ from . import kernels
 _SINGULAR_TOL = 1e-10
 
 
-def validate_positions(positions, name: str = "positions") -> np.ndarray:
+def validate_positions(positions: npt.ArrayLike, name: str = "positions") -> np.ndarray:
     """Return ``positions`` as a C-contiguous (N, 3) float64 array.
 
     Raises ValueError for a wrong shape, an empty array or non-finite entries
@@ -43,7 +44,7 @@ def validate_positions(positions, name: str = "positions") -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def validate_lattice(lattice) -> np.ndarray | None:
+def validate_lattice(lattice: npt.ArrayLike | None) -> np.ndarray | None:
     """Return ``lattice`` as a (3, 3) float64 array (rows = lattice vectors), or None.
 
     Raises ValueError for a wrong shape, non-finite entries, a singular or a

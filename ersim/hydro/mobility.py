@@ -35,6 +35,7 @@ import math
 from functools import lru_cache
 
 import numpy as np
+import numpy.typing as npt
 
 from ..geometry.lattice import (
     check_no_overlap,
@@ -126,7 +127,7 @@ def radial_scalar_table(xi: float) -> np.ndarray:
     zero = np.zeros((2, _N_POW))
     i0 = -_P_MIN
 
-    def term(kind, p, c):
+    def term(kind: int, p: int, c: float) -> np.ndarray:
         e = zero.copy()
         e[kind, i0 + p] = c
         return e
@@ -136,17 +137,17 @@ def radial_scalar_table(xi: float) -> np.ndarray:
     lf = term(0, 0, 2.0) + term(1, 0, -c)
     l2f = term(1, 0, 10.0 * c * xi**2) + term(1, 2, -4.0 * c * xi**4)
 
-    def derivs(expr0, first):
-        out = [None, first]
+    def derivs(first: np.ndarray) -> list:
+        out = [first]
         for _ in range(3):
             out.append(_derivative(out[-1], xi))
-        return out
+        return [None, *out]
 
-    fn = derivs(None, f1)
-    lfn = derivs(None, _derivative(lf, xi))
-    l2fn = derivs(None, _derivative(l2f, xi))
+    fn = derivs(f1)
+    lfn = derivs(_derivative(lf, xi))
+    l2fn = derivs(_derivative(l2f, xi))
 
-    def g(a1, a2):
+    def g(a1: float, a2: float) -> list:
         return [None] + [fn[n] + a1 * lfn[n] + a2 * l2fn[n] for n in range(1, 5)]
 
     r = _times_r
@@ -178,7 +179,7 @@ def radial_scalar_table(xi: float) -> np.ndarray:
     return table
 
 
-def pair_scalars(r, xi: float = 0.0) -> np.ndarray:
+def pair_scalars(r: npt.ArrayLike, xi: float = 0.0) -> np.ndarray:
     """The 11 pair scalars (XA, YA, YB, XC, YC, EFV, EFS, ET, ESA, ES2B, ESE) at distances r [a].
 
     xi = 0: the unbounded far-field (RPY-level FTS) kernel; xi > 0: its Ewald real-space part.
@@ -218,7 +219,7 @@ def pair_block(rvec: np.ndarray, xi: float = 0.0) -> np.ndarray:
 def _screened_moment(n: int, xi: float) -> float:
     """int_0^inf k^(2n) phi(k) dk for phi = (1 + k^2/(4 xi^2)) exp(-k^2/(4 xi^2))."""
 
-    def gauss(m):
+    def gauss(m: int) -> float:
         return (2.0 * xi) ** (2 * m + 1) * math.gamma(m + 0.5) / 2.0
 
     return gauss(n) + gauss(n + 1) / (4.0 * xi * xi)
@@ -330,8 +331,8 @@ def _reciprocal_cutoff(xi: float, volume: float, tol: float) -> float:
 
 
 def grand_mobility(
-    positions,
-    lattice=None,
+    positions: npt.ArrayLike,
+    lattice: npt.ArrayLike | None = None,
     *,
     monolayer: bool = False,
     ewald_parameter: float | None = None,
@@ -374,7 +375,9 @@ def grand_mobility(
     return _mobility(pos, lat, monolayer, ewald_parameter, float(tolerance))
 
 
-def _mobility(pos: np.ndarray, lat: np.ndarray | None, monolayer: bool, ewald_parameter, tolerance: float):
+def _mobility(
+    pos: np.ndarray, lat: np.ndarray | None, monolayer: bool, ewald_parameter: float | None, tolerance: float
+) -> np.ndarray:
     """grand_mobility for validated input (no overlap or shape checks)."""
     comps = EVEN_COMPONENTS if monolayer else np.arange(N_COMPONENTS)
     m = comps.size

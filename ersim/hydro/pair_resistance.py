@@ -23,6 +23,7 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
+import numpy.typing as npt
 
 from . import _mobility_kernels as _mk
 from . import _pair_kernels as _pk
@@ -41,7 +42,7 @@ def scalars_array(scalars: dict) -> np.ndarray:
     return np.stack([np.asarray(scalars[name], dtype=np.float64) for name in SCALAR_NAMES], axis=-1)
 
 
-def two_sphere_resistance(d, scalars) -> np.ndarray:
+def two_sphere_resistance(d: npt.ArrayLike, scalars: dict | npt.ArrayLike) -> np.ndarray:
     """Two-sphere FTS resistance R (22 x 22) for line-of-centres unit vector d = (x_2 - x_1)/r.
 
     Jeffrey & Onishi 1984 Eqs. 1.6-1.8, Jeffrey 1992 Eqs. 1.4-1.6, Kim & Karrila Eq. 11.1 for the
@@ -64,7 +65,7 @@ def _unbounded_table() -> np.ndarray:
     return radial_scalar_table(0.0)
 
 
-def far_field_pair_mobility(s) -> np.ndarray:
+def far_field_pair_mobility(s: npt.ArrayLike) -> np.ndarray:
     """Unbounded far-field FTS mobility of two spheres at x_1 = 0, x_2 = s e_z: (len(s), 22, 22) [eta = a = 1]."""
     sep = np.atleast_1d(np.asarray(s, dtype=np.float64))
     out = np.empty((sep.size, 2 * N_COMPONENTS, 2 * N_COMPONENTS))
@@ -100,7 +101,7 @@ for _row, _local in enumerate(([2, 5, 8], [0, 4, 9], [1, 3, 10], [6], [7])):
     _AXIAL_SECTORS[_row, : 2 * len(_local)] = _local + [i + N_COMPONENTS for i in _local]
 
 
-def far_field_pair_scalars(s) -> np.ndarray:
+def far_field_pair_scalars(s: npt.ArrayLike) -> np.ndarray:
     """The 22 scalars of R_2B_inf = (two-body far-field FTS mobility)^-1 at separations s: (len(s), 22).
 
     Along e_z the pair mobility is block diagonal in the axial sectors, inverted block by block.
@@ -111,20 +112,22 @@ def far_field_pair_scalars(s) -> np.ndarray:
     return scalars_from_matrix(inv)
 
 
-def correction_scalars(s) -> np.ndarray:
+def correction_scalars(s: npt.ArrayLike) -> np.ndarray:
     """Scalars of R_2B - R_2B_inf at separations s > 2: (len(s), 22), SCALAR_NAMES order."""
     sep = np.atleast_1d(np.asarray(s, dtype=np.float64))
     return scalars_array(resistance_scalars(sep)) - far_field_pair_scalars(sep)
 
 
-def add_lubrication(resistance: np.ndarray, pair_i, pair_j, pair_r, comps: np.ndarray) -> None:
+def add_lubrication(
+    resistance: np.ndarray, pair_i: npt.ArrayLike, pair_j: npt.ArrayLike, pair_r: np.ndarray, comps: np.ndarray
+) -> None:
     """Add R_2B - R_2B_inf of every listed pair into ``resistance`` (m N x m N, in place).
 
     pair_i, pair_j (P,), pair_r (P, 3) = x_j + n - x_i [a] (ersim.geometry.pairs_within), each with 2 < |r|
     (caller checks overlap);
     comps: the per-particle components kept in ``resistance`` (all 11, or the monolayer's even 6).
     """
-    if len(pair_i) == 0:
+    if pair_r.shape[0] == 0:
         return
     dist = np.linalg.norm(pair_r, axis=1)
     dscal = np.ascontiguousarray(correction_scalars(dist))

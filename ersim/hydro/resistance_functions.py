@@ -92,6 +92,7 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 from scipy.interpolate import CubicSpline
 
 from ..runtime import cache_dir
@@ -187,7 +188,7 @@ FAR_TERMS = 40  # series terms used for s > S_MAX (u = 2/s <= 0.2: truncation < 
 _TABLE_VERSION = "2"
 
 
-def _validate_separation(s) -> np.ndarray:
+def _validate_separation(s: npt.ArrayLike) -> np.ndarray:
     """s as a float64 array; ValueError naming non-finite or s <= 2 (overlap/contact) entries."""
     arr = np.asarray(s, dtype=np.float64)
     bad = ~np.isfinite(arr)
@@ -258,7 +259,7 @@ def _horner(coeffs: np.ndarray, u: np.ndarray) -> np.ndarray:
     return total
 
 
-def far_field_series(s, order: int = SERIES_ORDER) -> dict[str, np.ndarray]:
+def far_field_series(s: npt.ArrayLike, order: int = SERIES_ORDER) -> dict[str, np.ndarray]:
     """Plain twin-multipole series F = sum_{k <= order} c_k s^-k (JO Eq. 3.15 and analogues; J92).
 
     Converges for s > 2, usefully for s >~ 2.3 (terms ~ (2/s)^k).
@@ -296,7 +297,7 @@ def near_contact_constants() -> dict[str, float]:
     return dict(zip(SCALAR_NAMES, _near_contact_constants()))
 
 
-def near_contact_form(s) -> dict[str, np.ndarray]:
+def near_contact_form(s: npt.ArrayLike) -> dict[str, np.ndarray]:
     """Four-term lubrication form g1/xi + g2 ln(1/xi) + A_F + g3 xi ln(1/xi), xi = s - 2 (error O(xi)).
 
     s: float or array of r/a > 2.  Returns {name: array shaped like s}.
@@ -311,7 +312,7 @@ def near_contact_form(s) -> dict[str, np.ndarray]:
     return out
 
 
-def exact_resistance_scalars(s) -> dict[str, np.ndarray]:
+def exact_resistance_scalars(s: npt.ArrayLike) -> dict[str, np.ndarray]:
     """Direct (untabulated) evaluation of all 22 scalars: plain series for s >= JOIN_S, the
     singularity-subtracted series below (JO Section 3).
 
@@ -373,7 +374,7 @@ def _write_atomically(path: Path, arrays: dict[str, np.ndarray]) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp.npz")
     try:
         with os.fdopen(fd, "wb") as handle:
-            np.savez(handle, **arrays)
+            np.savez(handle, **arrays)  # type: ignore[arg-type]  # numpy's stub types allow_pickle as **kwds
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -429,7 +430,7 @@ def _table() -> _Table:
     return _Table(arrays)
 
 
-def resistance_scalars(s) -> dict[str, np.ndarray | float]:
+def resistance_scalars(s: npt.ArrayLike) -> dict[str, np.ndarray | float]:
     """Two-sphere resistance scalars X11A ... Z12M of equal spheres at centre distance s = r/a.
 
     Tabulated (see module docstring) from the exact twin-multipole series and near-contact forms of

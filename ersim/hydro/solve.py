@@ -33,6 +33,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 from scipy.linalg import cho_factor, cho_solve
 from scipy.linalg.lapack import dpotrf, dpotri
 
@@ -75,7 +76,7 @@ class HydroSolution:
     timings: dict = field(default_factory=dict, compare=False)
 
 
-def _validated_load(values, n: int, name: str) -> np.ndarray:
+def _validated_load(values: npt.ArrayLike | None, n: int, name: str) -> np.ndarray:
     """Forces or torques as an (N, 3) float array (zeros for None); ValueError for a wrong shape or NaN/inf."""
     if values is None:
         return np.zeros((n, 3))
@@ -105,7 +106,9 @@ def _is_planar(pos: np.ndarray, lat: np.ndarray | None) -> bool:
     return bool(np.ptp(pos[:, 2]) <= 1e-12 * max(1.0, np.abs(pos).max()) and (lat is None or is_monolayer_lattice(lat)))
 
 
-def _assemble(pos, lat, reduced: bool, lubrication: bool, timings: dict):
+def _assemble(
+    pos: np.ndarray, lat: np.ndarray | None, reduced: bool, lubrication: bool, timings: dict[str, float]
+) -> tuple[np.ndarray, np.ndarray]:
     """R = (M_inf)^-1 + sum over close pairs (R_2B - R_2B_inf) (Durlofsky et al. 1987) and its components."""
     t0 = time.perf_counter()
     pairs = pairs_within(pos, lat, LUBRICATION_CUTOFF)
@@ -124,7 +127,9 @@ def _assemble(pos, lat, reduced: bool, lubrication: bool, timings: dict):
     return resistance, comps
 
 
-def resistance_matrix(positions, lattice, lubrication=True, monolayer=False) -> np.ndarray:
+def resistance_matrix(
+    positions: npt.ArrayLike, lattice: npt.ArrayLike | None, lubrication: bool = True, monolayer: bool = False
+) -> np.ndarray:
     """Grand resistance R = (M_inf)^-1 + sum over close pairs (R_2B - R_2B_inf) (Durlofsky et al. 1987).
 
     positions (N, 3) [a], lattice (3, 3) rows [a] or None; monolayer: only the z -> -z even components
@@ -141,7 +146,16 @@ def resistance_matrix(positions, lattice, lubrication=True, monolayer=False) -> 
     return _assemble(pos, lat, bool(monolayer), bool(lubrication), {})[0]
 
 
-def solve(positions, lattice, forces=None, torques=None, shear_rate=0.0, lubrication=True, *, monolayer=None):
+def solve(
+    positions: npt.ArrayLike,
+    lattice: npt.ArrayLike | None,
+    forces: npt.ArrayLike | None = None,
+    torques: npt.ArrayLike | None = None,
+    shear_rate: float = 0.0,
+    lubrication: bool = True,
+    *,
+    monolayer: bool | None = None,
+) -> HydroSolution:
     """Velocities, angular velocities and stresslets of N spheres (paper Eqs. 3-4; stresslets after Eq. 7).
 
     Args:
@@ -186,7 +200,7 @@ def solve(positions, lattice, forces=None, torques=None, shear_rate=0.0, lubrica
         )
     reduced = planar if monolayer is None else bool(monolayer)
 
-    timings = {}
+    timings: dict[str, float] = {}
     resistance, comps = _assemble(pos, lat, reduced, lubrication, timings)
     t2 = time.perf_counter()
 

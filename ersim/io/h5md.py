@@ -334,14 +334,16 @@ class RunWriter:
     def __init__(self, file: h5py.File, path: Path, flush_interval: float):
         if not (isinstance(flush_interval, numbers.Real) and 0.0 <= flush_interval < math.inf):
             raise ValueError(f"flush_interval must be a finite number of seconds >= 0, got {flush_interval!r}")
-        self._file = file
-        self._path = path
-        self._flush_interval = float(flush_interval)
-        self._last_flush = time_module.monotonic()
-        self._n_particles = int(file[_POSITION]["value"].shape[1])
-        self._groups = {g.name: g for g in series_groups(file)}
+        self._file: h5py.File = file
+        self._path: Path = path
+        self._flush_interval: float = float(flush_interval)
+        self._last_flush: float = time_module.monotonic()
+        self._n_particles: int = int(file[_POSITION]["value"].shape[1])
+        self._groups: dict[str, h5py.Group] = {g.name: g for g in series_groups(file)}
         # dataset handles looked up once: h5py's name lookup dominates the cost of small appends
-        self._datasets = {name: {key: g[key] for key in ("value", "time", "step")} for name, g in self._groups.items()}
+        self._datasets: dict[str, dict[str, h5py.Dataset]] = {
+            name: {key: g[key] for key in ("value", "time", "step")} for name, g in self._groups.items()
+        }
         self._pending: dict[str, list] = {name: [] for name in self._groups}
         self._last_step: dict[str, int] = {}
         self._refresh_last_steps()
