@@ -129,51 +129,50 @@ def cell_list_pairs(positions, cell_index, lattice, periodic, n_cells, reach, cu
     out_r = np.empty((capacity, 3))
     out_n = np.empty((capacity, 3), dtype=np.int64)
     count = 0
+    span1, span2 = 2 * reach[1] + 1, 2 * reach[2] + 1
+    n_offsets = (2 * reach[0] + 1) * span1 * span2
+    u = np.empty(3, dtype=np.int64)
+    w = np.empty(3, dtype=np.int64)
+    img = np.empty(3, dtype=np.int64)
     for i in range(n_part):
-        ci0, ci1, ci2 = cell_index[i, 0], cell_index[i, 1], cell_index[i, 2]
-        for d0 in range(-reach[0], reach[0] + 1):
-            u0 = ci0 + d0
-            if not periodic and (u0 < 0 or u0 >= nc0):
+        for t in range(n_offsets):
+            u[0] = cell_index[i, 0] + t // (span1 * span2) - reach[0]
+            u[1] = cell_index[i, 1] + (t // span2) % span1 - reach[1]
+            u[2] = cell_index[i, 2] + t % span2 - reach[2]
+            inside = True
+            for d in range(3):
+                if not periodic and (u[d] < 0 or u[d] >= n_cells[d]):
+                    inside = False
+                w[d] = u[d] % n_cells[d]
+                img[d] = (u[d] - w[d]) // n_cells[d]
+            if not inside:
                 continue
-            w0 = u0 % nc0
-            n0 = (u0 - w0) // nc0
-            for d1 in range(-reach[1], reach[1] + 1):
-                u1 = ci1 + d1
-                if not periodic and (u1 < 0 or u1 >= nc1):
+            n0, n1, n2 = img[0], img[1], img[2]
+            positive = n0 > 0 or (n0 == 0 and (n1 > 0 or (n1 == 0 and n2 > 0)))
+            s0 = s1 = s2 = 0.0
+            if periodic:
+                s0 = n0 * lattice[0, 0] + n1 * lattice[1, 0] + n2 * lattice[2, 0]
+                s1 = n0 * lattice[0, 1] + n1 * lattice[1, 1] + n2 * lattice[2, 1]
+                s2 = n0 * lattice[0, 2] + n1 * lattice[1, 2] + n2 * lattice[2, 2]
+            b = (w[0] * nc1 + w[1]) * nc2 + w[2]
+            for q in range(start[b], start[b + 1]):
+                j = members[q]
+                if j < i or (j == i and not positive):
                     continue
-                w1 = u1 % nc1
-                n1 = (u1 - w1) // nc1
-                for d2 in range(-reach[2], reach[2] + 1):
-                    u2 = ci2 + d2
-                    if not periodic and (u2 < 0 or u2 >= nc2):
-                        continue
-                    w2 = u2 % nc2
-                    n2 = (u2 - w2) // nc2
-                    positive = n0 > 0 or (n0 == 0 and (n1 > 0 or (n1 == 0 and n2 > 0)))
-                    s0 = s1 = s2 = 0.0
-                    if periodic:
-                        s0 = n0 * lattice[0, 0] + n1 * lattice[1, 0] + n2 * lattice[2, 0]
-                        s1 = n0 * lattice[0, 1] + n1 * lattice[1, 1] + n2 * lattice[2, 1]
-                        s2 = n0 * lattice[0, 2] + n1 * lattice[1, 2] + n2 * lattice[2, 2]
-                    b = (w0 * nc1 + w1) * nc2 + w2
-                    for q in range(start[b], start[b + 1]):
-                        j = members[q]
-                        if j < i or (j == i and not positive):
-                            continue
-                        r0 = positions[j, 0] + s0 - positions[i, 0]
-                        r1 = positions[j, 1] + s1 - positions[i, 1]
-                        r2 = positions[j, 2] + s2 - positions[i, 2]
-                        if r0 * r0 + r1 * r1 + r2 * r2 >= cut2:
-                            continue
-                        if count == out_i.shape[0]:
-                            out_i, out_j, out_r, out_n = _grow(count, out_i, out_j, out_r, out_n)
-                        out_i[count] = i
-                        out_j[count] = j
-                        out_r[count, 0] = r0
-                        out_r[count, 1] = r1
-                        out_r[count, 2] = r2
-                        out_n[count, 0] = n0
-                        out_n[count, 1] = n1
-                        out_n[count, 2] = n2
-                        count += 1
+                r0 = positions[j, 0] + s0 - positions[i, 0]
+                r1 = positions[j, 1] + s1 - positions[i, 1]
+                r2 = positions[j, 2] + s2 - positions[i, 2]
+                if r0 * r0 + r1 * r1 + r2 * r2 >= cut2:
+                    continue
+                if count == out_i.shape[0]:
+                    out_i, out_j, out_r, out_n = _grow(count, out_i, out_j, out_r, out_n)
+                out_i[count] = i
+                out_j[count] = j
+                out_r[count, 0] = r0
+                out_r[count, 1] = r1
+                out_r[count, 2] = r2
+                out_n[count, 0] = n0
+                out_n[count, 1] = n1
+                out_n[count, 2] = n2
+                count += 1
     return out_i[:count].copy(), out_j[:count].copy(), out_r[:count].copy(), out_n[:count].copy()
