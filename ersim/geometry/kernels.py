@@ -134,11 +134,14 @@ def cell_list_pairs(positions, cell_index, lattice, periodic, n_cells, reach, cu
     u = np.empty(3, dtype=np.int64)
     w = np.empty(3, dtype=np.int64)
     img = np.empty(3, dtype=np.int64)
-    for i in range(n_part):
+    for home in range(n_bins):
+        if start[home] == start[home + 1]:
+            continue
+        c0, c1, c2 = home // (nc1 * nc2), (home // nc2) % nc1, home % nc2
         for t in range(n_offsets):
-            u[0] = cell_index[i, 0] + t // (span1 * span2) - reach[0]
-            u[1] = cell_index[i, 1] + (t // span2) % span1 - reach[1]
-            u[2] = cell_index[i, 2] + t % span2 - reach[2]
+            u[0] = c0 + t // (span1 * span2) - reach[0]
+            u[1] = c1 + (t // span2) % span1 - reach[1]
+            u[2] = c2 + t % span2 - reach[2]
             inside = True
             for d in range(3):
                 if not periodic and (u[d] < 0 or u[d] >= n_cells[d]):
@@ -155,24 +158,26 @@ def cell_list_pairs(positions, cell_index, lattice, periodic, n_cells, reach, cu
                 s1 = n0 * lattice[0, 1] + n1 * lattice[1, 1] + n2 * lattice[2, 1]
                 s2 = n0 * lattice[0, 2] + n1 * lattice[1, 2] + n2 * lattice[2, 2]
             b = (w[0] * nc1 + w[1]) * nc2 + w[2]
-            for q in range(start[b], start[b + 1]):
-                j = members[q]
-                if j < i or (j == i and not positive):
-                    continue
-                r0 = positions[j, 0] + s0 - positions[i, 0]
-                r1 = positions[j, 1] + s1 - positions[i, 1]
-                r2 = positions[j, 2] + s2 - positions[i, 2]
-                if r0 * r0 + r1 * r1 + r2 * r2 >= cut2:
-                    continue
-                if count == out_i.shape[0]:
-                    out_i, out_j, out_r, out_n = _grow(count, out_i, out_j, out_r, out_n)
-                out_i[count] = i
-                out_j[count] = j
-                out_r[count, 0] = r0
-                out_r[count, 1] = r1
-                out_r[count, 2] = r2
-                out_n[count, 0] = n0
-                out_n[count, 1] = n1
-                out_n[count, 2] = n2
-                count += 1
+            for p in range(start[home], start[home + 1]):
+                i = members[p]
+                for q in range(start[b], start[b + 1]):
+                    j = members[q]
+                    if j < i or (j == i and not positive):
+                        continue
+                    r0 = positions[j, 0] + s0 - positions[i, 0]
+                    r1 = positions[j, 1] + s1 - positions[i, 1]
+                    r2 = positions[j, 2] + s2 - positions[i, 2]
+                    if r0 * r0 + r1 * r1 + r2 * r2 >= cut2:
+                        continue
+                    if count == out_i.shape[0]:
+                        out_i, out_j, out_r, out_n = _grow(count, out_i, out_j, out_r, out_n)
+                    out_i[count] = i
+                    out_j[count] = j
+                    out_r[count, 0] = r0
+                    out_r[count, 1] = r1
+                    out_r[count, 2] = r2
+                    out_n[count, 0] = n0
+                    out_n[count, 1] = n1
+                    out_n[count, 2] = n2
+                    count += 1
     return out_i[:count].copy(), out_j[:count].copy(), out_r[:count].copy(), out_n[:count].copy()
