@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 from scipy.special import stdtrit
 
-from ersim.config import SimulationConfig
+from ersim.config import DEFAULT_CONTACT_GAP, SimulationConfig
 
 VISCOSITIES = ("eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER")
 NORMAL_STRESSES = ("chi_T", "chi_H", "chi_ER")
@@ -286,7 +286,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--no-plots", action="store_true")
     study = parser.add_argument_group("convergence (one --mason; --near-field yes or no; first values = baseline)")
     study.add_argument("--tolerances", default="2e-4", help="step-error tolerances [a]")
-    study.add_argument("--contact-gaps", default="1e-6", help="contact floors [a]")
+    study.add_argument("--contact-gaps", default=f"{DEFAULT_CONTACT_GAP:g}", help="contact floors [a]")
     study.add_argument(
         "--fixed-steps", default=None, help="explicit Euler variants with these fixed steps (the paper's integration)"
     )
