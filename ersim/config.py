@@ -14,8 +14,6 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from ersim.electro.dielectric import beta_from_eps_ratio
-
 #: Densest packing of equal disks in a plane, pi / (2 sqrt 3).
 CLOSE_PACKING_AREA_FRACTION = math.pi / (2.0 * math.sqrt(3.0))
 
@@ -132,11 +130,6 @@ class SimulationConfig(BaseModel):
     @property
     def has_field(self) -> bool:
         return self.mason != "inf"
-
-    @property
-    def beta(self) -> float:
-        """Polarisability contrast beta = (eps_p - eps) / (eps_p + 2 eps) (0 for unpolarised spheres)."""
-        return beta_from_eps_ratio(self.eps_ratio, allow_unpolarised=True)
 
     def canonical_json(self) -> str:
         """Key-sorted JSON of every field (defaults included): the identity of a run."""

@@ -6,12 +6,13 @@ import pytest
 from pydantic import ValidationError
 
 from ersim.config import CLOSE_PACKING_AREA_FRACTION, SimulationConfig
+from ersim.electro import beta_from_eps_ratio
 
 
 def test_defaults_are_the_papers_case():
     c = SimulationConfig()
     assert (c.n_particles, c.area_fraction, c.eps_ratio, c.sheet_spacing) == (25, 0.4, 4.0, 16.0)
-    assert c.beta == pytest.approx(0.5)
+    assert beta_from_eps_ratio(c.eps_ratio) == 0.5  # (4 - 1) / (4 + 2)
     assert c.mason_number == math.inf and not c.has_field
     assert c.contact_gap == 1e-6
 
