@@ -33,11 +33,12 @@ test: $(STAMP) browser
 test-fast: $(STAMP)
 	$(PY) -m pytest -q -m "not slow"
 
-# style (ruff) and the one-way import layers of pyproject.toml (import-linter); typing (mypy) joins here
+# style (ruff) and the one-way import layers of pyproject.toml (import-linter), and typing (mypy)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/lint-imports
+	$(VENV)/bin/mypy
 
 bench: $(STAMP)
 	$(PY) -m benchmarks.run_all

@@ -33,6 +33,9 @@ NEAR_FIELD_EPS_RANGE = (1.0 / 40.0, 40.0)
 #: Largest system the service accepts (dense O(N^3) solves).
 MAX_PARTICLES = 2000
 
+#: Default contact floor [a]: the smallest surface gap the hard-sphere projection keeps (contact_gap below).
+DEFAULT_CONTACT_GAP = 1e-6
+
 
 def _finite(value):
     if isinstance(value, float) and not math.isfinite(value):
@@ -66,7 +69,7 @@ class SimulationConfig(BaseModel):
         "random", description="random non-overlapping start, or chains formed by a field-only run"
     )
     contact_gap: FiniteFloat = Field(
-        1e-6,
+        DEFAULT_CONTACT_GAP,
         ge=1e-9,
         le=5e-2,
         description="contact floor [a]: the smallest surface gap kept by the hard-sphere projection, a surface-"
@@ -141,11 +144,6 @@ class SimulationConfig(BaseModel):
     @property
     def has_field(self) -> bool:
         return self.mason != "inf"
-
-    @property
-    def beta(self) -> float:
-        """Polarisability contrast beta = (eps_p - eps) / (eps_p + 2 eps)."""
-        return (self.eps_ratio - 1.0) / (self.eps_ratio + 2.0)
 
     def canonical_json(self) -> str:
         """Key-sorted JSON of every field (defaults included): the identity of a run."""

@@ -22,8 +22,8 @@ second-order steps do not have. A step whose trial overlaps too deeply for the p
 Contact floor. Lubrication alone cannot hold a finite attractive force apart: two spheres pressed together
 by a force F close their gap as d xi/dt ~ -4 F xi, i.e. exponentially, and reach round-off within a few
 time units at small Ma. The integrator therefore keeps every gap >= ``contact_gap`` / 2 (``contact_gap`` is
-a surface-roughness scale, default 1e-6 a) by a hard-sphere projection: after each (sub)step, pairs closer
-than 2 + contact_gap are moved apart symmetrically along their line of centres (to a gap of 2 contact_gap).
+a surface-roughness scale, default ersim.config.DEFAULT_CONTACT_GAP) by a hard-sphere projection: after each
+(sub)step, pairs closer than 2 + contact_gap are moved apart symmetrically along their line of centres (to a gap of 2 contact_gap).
 This acts only on the normal approach of touching pairs (where the lubrication velocity is already
 O(contact_gap)); it adds no force to the model and its count is reported.
 Only the deterministic quantities (positions, strain, time, dt) enter, so a run is reproducible and a
@@ -37,6 +37,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ersim.config import DEFAULT_CONTACT_GAP
 from ersim.dynamics._contact_kernels import project_pairs_gauss_seidel
 from ersim.geometry import minimum_gap, pairs_within, sheared_lattice, wrap_positions
 
@@ -64,7 +65,7 @@ class IntegratorSettings:
     dt_initial: float = 1e-3
     dt_min: float = 1e-9
     dt_max: float = 1e-2
-    contact_gap: float = 1e-6
+    contact_gap: float = DEFAULT_CONTACT_GAP
     fixed_step: float | None = None  # explicit Euler with this step instead of adaptive Heun (module docstring)
 
 
@@ -150,10 +151,12 @@ class ShearedCellIntegrator:
     def _advance_euler(self, state: IntegratorState, t_stop: float) -> IntegratorState:
         """Fixed explicit Euler steps of ``fixed_step`` until ``t_stop`` exactly (the last one shortened)."""
         s = self.settings
+        step = s.fixed_step
+        assert step is not None  # advance() dispatches here only for a fixed step
         while state.time < t_stop:
             remaining = t_stop - state.time
-            landing = s.fixed_step >= remaining * (1.0 - LANDING_SLACK)
-            dt = remaining if landing else s.fixed_step
+            landing = step >= remaining * (1.0 - LANDING_SLACK)
+            dt = remaining if landing else step
             positions, strain, elapsed = state.positions, state.strain, 0.0
             while elapsed < dt * (1.0 - LANDING_SLACK):  # halves only where a trial overlaps too deeply
                 sub = dt - elapsed
@@ -179,11 +182,11 @@ class ShearedCellIntegrator:
                 strain=strain,
                 time=t_stop if landing else state.time + dt,
                 step=state.step + 1,
-                dt=s.fixed_step,
+                dt=step,
             )
         return state
 
-    def _heun(self, positions: np.ndarray, strain: float, dt: float):
+    def _heun(self, positions: np.ndarray, strain: float, dt: float) -> tuple[np.ndarray, float, float]:
         """One Heun step; returns (positions, reduced strain, error estimate [a]; inf: rejected)."""
         k1 = self.velocity(positions, strain)
         strain_end = strain + self.shear_rate * dt

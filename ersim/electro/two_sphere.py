@@ -38,7 +38,7 @@ s = 2.01: 62 ... 210; for s >= 2.2 and for the perpendicular field L <= 41 (for 
 the two orientations swap).
 benchmarks/two_sphere_convergence.py prints the full study.
 
-Table: the exact response is tabulated once per eps ratio (cached as .npz under ersim._cache.cache_dir())
+Table: the exact response is tabulated once per eps ratio (cached as .npz under ersim.runtime.cache_dir())
 as its excess over the far field, Delta p = p - p_far, with the exact d(Delta p)/ds (from the differentiated
 linear system) at nodes uniform in u = log(s - 2 + delta), delta = grid_offset(eps_ratio) <= 1e-3, step
 U_STEP, from contact to s = S_MAX. Each interval is interpolated by the cubic Hermite polynomial in s next to
@@ -54,24 +54,20 @@ Build time from an empty cache, one core, measured on the shared 2-core machine 
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import tempfile
 import threading
 import warnings
+from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
-from .._cache import cache_dir
+from ..runtime import cache_dir, single_threaded_blas
 from . import _two_sphere_series as series
 from ._two_sphere_kernels import far_field_response, lookup_response
-from .ewald import beta_from_eps_ratio
-
-try:  # single-threaded BLAS: the many small solves of a table build are slowed down by thread contention
-    from threadpoolctl import threadpool_limits
-except ImportError:  # pragma: no cover - optional
-    threadpool_limits = None
+from .dielectric import beta_from_eps_ratio
 
 #: Version of the cached table format and numerics; bump when either changes.
 TABLE_VERSION = 4
@@ -95,7 +91,7 @@ _TABLES: dict[float, _DipoleTable] = {}
 _TABLES_LOCK = threading.Lock()
 
 
-def _validate_eps_ratio(eps_ratio, exact: bool) -> float:
+def _validate_eps_ratio(eps_ratio: float, exact: bool) -> float:
     """Return eps_ratio as float; ValueError for non-finite, non-positive, unit or (exact) out-of-range values."""
     beta_from_eps_ratio(eps_ratio)  # the checks shared with the far field
     value = float(eps_ratio)
@@ -108,7 +104,7 @@ def _validate_eps_ratio(eps_ratio, exact: bool) -> float:
     return value
 
 
-def _validate_separation(s) -> np.ndarray:
+def _validate_separation(s: npt.ArrayLike) -> np.ndarray:
     """Return s as a float64 array (contact rounding clipped to 2); ValueError for NaN or overlap (s < 2)."""
     arr = np.asarray(s, dtype=np.float64)
     if not np.isfinite(arr).all():
@@ -116,13 +112,6 @@ def _validate_separation(s) -> np.ndarray:
     if (arr < 2.0 - CONTACT_SLACK).any():
         raise ValueError(f"separations s = r/a must be >= 2 (spheres overlap), got min {arr.min():.12g}")
     return np.maximum(arr, 2.0)
-
-
-def _blas_single_thread():
-    """Context limiting BLAS to one thread when threadpoolctl is available."""
-    if threadpool_limits is None:
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
 
 
 def grid_offset(eps_ratio: float) -> float:
@@ -137,7 +126,7 @@ class _DipoleTable:
 
     def __init__(self, eps_ratio: float, nodes: np.ndarray, n_terms: np.ndarray):
         self.eps_ratio = eps_ratio
-        self.beta = series.beta_of(eps_ratio)
+        self.beta = beta_from_eps_ratio(eps_ratio)
         self.delta = grid_offset(eps_ratio)
         self.u_first = math.log(self.delta)
         self.nodes = np.ascontiguousarray(nodes)
@@ -163,13 +152,13 @@ class _DipoleTable:
         ones next to contact, are all solved with L_c multipoles by the preconditioned sweep
         (_two_sphere_series.dipole_series_sweep). L_c suffices there: the series converges faster with the gap.
         """
-        beta = series.beta_of(eps_ratio)
+        beta = beta_from_eps_ratio(eps_ratio)
         delta = grid_offset(eps_ratio)
         s_nodes = cls.grid(delta)
         values = np.empty((s_nodes.size, 2))
         slopes = np.empty((s_nodes.size, 2))
         n_terms = np.empty((s_nodes.size, 2), dtype=np.int64)
-        with _blas_single_thread():
+        with single_threaded_blas():
             for m in (0, 1):
                 n_contact = series.converged_dipole(2.0, eps_ratio, m)[2]
                 start = series.N_TERMS_MIN
@@ -202,7 +191,7 @@ class _DipoleTable:
 
     # -- cache -----------------------------------------------------------------------------------
     @staticmethod
-    def path(eps_ratio: float):
+    def path(eps_ratio: float) -> Path:
         """Cache file of the table for eps_ratio (keyed by TABLE_VERSION and the exact eps_ratio)."""
         return cache_dir() / f"two_sphere_dipole_v{TABLE_VERSION}_eps{eps_ratio:.17g}.npz"
 
@@ -257,7 +246,7 @@ def _table(eps_ratio: float) -> _DipoleTable:
     return table
 
 
-def pair_dipole_response(s, eps_ratio):
+def pair_dipole_response(s: npt.ArrayLike, eps_ratio: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Exact dipole of each sphere of an equal pair, field parallel / perpendicular to the line of centres.
 
     From the cached, interpolated twin-multipole table (module docstring; Jeffrey 1973). Units: the isolated
@@ -273,10 +262,13 @@ def pair_dipole_response(s, eps_ratio):
     eps_value = _validate_eps_ratio(eps_ratio, exact=True)
     arr = _validate_separation(s)
     out = _table(eps_value)(np.ascontiguousarray(arr.ravel()))
-    return tuple(out[:, c].reshape(arr.shape) for c in range(4))
+    p_par, p_perp, dp_par, dp_perp = (out[:, c].reshape(arr.shape) for c in range(4))
+    return p_par, p_perp, dp_par, dp_perp
 
 
-def pair_dipole_response_far_field(s, eps_ratio):
+def pair_dipole_response_far_field(
+    s: npt.ArrayLike, eps_ratio: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Far-field pair response: two point dipoles with mutual induction.
 
     Each point dipole P = 4 pi eps a^3 beta (E + field of the other), which for the two orientations gives
@@ -289,7 +281,7 @@ def pair_dipole_response_far_field(s, eps_ratio):
     Returns:
         (p_par, p_perp, dp_par_ds, dp_perp_ds), arrays shaped like s, units of 4 pi eps a^3 beta E.
     """
-    beta = series.beta_of(_validate_eps_ratio(eps_ratio, exact=False))
+    beta = beta_from_eps_ratio(_validate_eps_ratio(eps_ratio, exact=False))
     arr = _validate_separation(s)
     b = beta / arr**3
     db_ds = -3.0 * b / arr
@@ -298,7 +290,7 @@ def pair_dipole_response_far_field(s, eps_ratio):
     return p_par, p_perp, 2.0 * db_ds * p_par**2, -db_ds * p_perp**2
 
 
-def pair_dipole_response_series(s: float, eps_ratio: float):
+def pair_dipole_response_series(s: float, eps_ratio: float) -> tuple[float, float, float, float, int, int]:
     """Exact pair response at one separation directly from the converged twin-multipole series (no table).
 
     Truncation rule (_two_sphere_series.converged_dipole): the number of multipoles grows by 1.5 until
@@ -309,16 +301,23 @@ def pair_dipole_response_series(s: float, eps_ratio: float):
     """
     eps_value = _validate_eps_ratio(eps_ratio, exact=True)
     s_value = float(_validate_separation(float(s)))
-    with _blas_single_thread():
+    with single_threaded_blas():
         p_par, dp_par, n_par = series.converged_dipole(s_value, eps_value, 0)
         p_perp, dp_perp, n_perp = series.converged_dipole(s_value, eps_value, 1)
     return p_par, p_perp, dp_par, dp_perp, n_par, n_perp
 
 
-def force_functions_from_response(s, eps_ratio, p_par, p_perp, dp_par_ds, dp_perp_ds):
+def force_functions_from_response(
+    s: npt.ArrayLike,
+    eps_ratio: float,
+    p_par: np.ndarray,
+    p_perp: np.ndarray,
+    dp_par_ds: np.ndarray,
+    dp_perp_ds: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Paper Eq. 34 force functions from a pair response: f_par = -s^4 p_par'/(6 beta),
     f_perp = s^4 p_perp'/(3 beta), f_r = s^3 (p_par - p_perp)/(3 beta) (derivation: module docstring)."""
-    beta = series.beta_of(float(eps_ratio))
+    beta = beta_from_eps_ratio(float(eps_ratio))
     s = np.asarray(s, dtype=np.float64)
     f_par = -(s**4) * dp_par_ds / (6.0 * beta)
     f_perp = s**4 * dp_perp_ds / (3.0 * beta)
@@ -326,7 +325,9 @@ def force_functions_from_response(s, eps_ratio, p_par, p_perp, dp_par_ds, dp_per
     return f_par, f_perp, f_r
 
 
-def two_sphere_force_functions(r_over_a, eps_ratio, near_field=True):
+def two_sphere_force_functions(
+    r_over_a: npt.ArrayLike, eps_ratio: float, near_field: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Two-sphere electrostatic force functions (f_par, f_perp, f_r) of paper Eq. 34.
 
     F = 12 pi eps a^2 (beta E)^2 (a/r)^4 [(2 f_par cos^2 th - f_perp sin^2 th) e_r + f_r sin 2th e_th]

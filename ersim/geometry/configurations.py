@@ -6,7 +6,7 @@ import numpy as np
 
 from ersim.config import SimulationConfig
 
-from .lattice import check_no_overlap, fractional, monolayer_cell, pairs_within, sheared_lattice
+from .lattice import check_no_overlap, minimum_image, monolayer_cell, pairs_within, sheared_lattice
 
 #: Densest monolayer a random start (:func:`random_monolayer`, a 0.05 a gap) places reliably: random sequential
 #: addition jams near phi_A = 0.55, and at 0.5 some seeds already fail after 200 000 trials.
@@ -41,9 +41,7 @@ def random_monolayer(
         u, v = rng.random(2)
         trial = u * a1 + v * a2
         if placed.shape[0]:
-            d = placed - trial
-            f = fractional(d, lattice)
-            d = (f - np.round(f)) @ lattice
+            d = minimum_image(placed - trial, lattice)
             if np.min(np.linalg.norm(d, axis=1)) < contact:
                 continue
         candidate = np.vstack([placed, trial])

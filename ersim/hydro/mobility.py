@@ -35,10 +35,13 @@ import math
 from functools import lru_cache
 
 import numpy as np
+import numpy.typing as npt
 
 from ..geometry.lattice import (
     check_no_overlap,
-    perpendicular_widths,
+    is_monolayer_lattice,
+    lattice_points,
+    max_wrapped_separation,
     reciprocal_lattice,
     validate_lattice,
     validate_positions,
@@ -112,8 +115,11 @@ def _times_r(expr: np.ndarray, q: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=32)
-def _radial_scalar_table(xi: float) -> np.ndarray:
-    """Coefficient table (11, 2 N_POW) of the pair scalars XA ... ESE (divided by 8 pi) for splitting xi.
+def radial_scalar_table(xi: float) -> np.ndarray:
+    """Coefficient table (11, 2 N_POW) of the pair scalars XA ... ESE (divided by 8 pi) for splitting xi [1/a].
+
+    The radial basis of _mobility_kernels (powers P_MIN .. P_MAX of r times erfc(xi r)/r and exp(-xi^2 r^2));
+    xi = 0 is the unbounded kernel. Cached and read-only.
 
     g = (1 + a1 L + a2 L^2) f_real with f_real' = erfc(xi r), L f_real = 2 erfc(xi r)/r - c G,
     L^2 f_real = c (10 xi^2 - 4 xi^4 r^2) G, c = 2 xi/sqrt(pi), G = exp(-xi^2 r^2); g_n = D^n g.
@@ -121,7 +127,7 @@ def _radial_scalar_table(xi: float) -> np.ndarray:
     zero = np.zeros((2, _N_POW))
     i0 = -_P_MIN
 
-    def term(kind, p, c):
+    def term(kind: int, p: int, c: float) -> np.ndarray:
         e = zero.copy()
         e[kind, i0 + p] = c
         return e
@@ -131,17 +137,17 @@ def _radial_scalar_table(xi: float) -> np.ndarray:
     lf = term(0, 0, 2.0) + term(1, 0, -c)
     l2f = term(1, 0, 10.0 * c * xi**2) + term(1, 2, -4.0 * c * xi**4)
 
-    def derivs(expr0, first):
-        out = [None, first]
+    def derivs(first: np.ndarray) -> list:
+        out = [first]
         for _ in range(3):
             out.append(_derivative(out[-1], xi))
-        return out
+        return [None, *out]
 
-    fn = derivs(None, f1)
-    lfn = derivs(None, _derivative(lf, xi))
-    l2fn = derivs(None, _derivative(l2f, xi))
+    fn = derivs(f1)
+    lfn = derivs(_derivative(lf, xi))
+    l2fn = derivs(_derivative(l2f, xi))
 
-    def g(a1, a2):
+    def g(a1: float, a2: float) -> list:
         return [None] + [fn[n] + a1 * lfn[n] + a2 * l2fn[n] for n in range(1, 5)]
 
     r = _times_r
@@ -173,13 +179,13 @@ def _radial_scalar_table(xi: float) -> np.ndarray:
     return table
 
 
-def pair_scalars(r, xi: float = 0.0) -> np.ndarray:
+def pair_scalars(r: npt.ArrayLike, xi: float = 0.0) -> np.ndarray:
     """The 11 pair scalars (XA, YA, YB, XC, YC, EFV, EFS, ET, ESA, ES2B, ESE) at distances r [a].
 
     xi = 0: the unbounded far-field (RPY-level FTS) kernel; xi > 0: its Ewald real-space part.
     Returns an array (len(r), 11) [eta = a = 1].
     """
-    table = _radial_scalar_table(float(xi))
+    table = radial_scalar_table(float(xi))
     rr = np.atleast_1d(np.asarray(r, dtype=np.float64))
     out = np.empty((rr.size, 11))
     buf = np.empty(11)
@@ -195,7 +201,7 @@ def pair_block(rvec: np.ndarray, xi: float = 0.0) -> np.ndarray:
     _k.pair_block(
         np.asarray(rvec, dtype=np.float64),
         float(xi),
-        _radial_scalar_table(float(xi)),
+        radial_scalar_table(float(xi)),
         blk,
         np.empty(11),
         np.empty(3),
@@ -213,7 +219,7 @@ def pair_block(rvec: np.ndarray, xi: float = 0.0) -> np.ndarray:
 def _screened_moment(n: int, xi: float) -> float:
     """int_0^inf k^(2n) phi(k) dk for phi = (1 + k^2/(4 xi^2)) exp(-k^2/(4 xi^2))."""
 
-    def gauss(m):
+    def gauss(m: int) -> float:
         return (2.0 * xi) ** (2 * m + 1) * math.gamma(m + 0.5) / 2.0
 
     return gauss(n) + gauss(n + 1) / (4.0 * xi * xi)
@@ -324,25 +330,9 @@ def _reciprocal_cutoff(xi: float, volume: float, tol: float) -> float:
     return float(k[bad[-1] + 1]) if bad.size else float(k[0])
 
 
-def _real_reach(lattice: np.ndarray, cutoff: float) -> np.ndarray:
-    """Integer reach per lattice vector covering |r0 + n| < cutoff for separations r0 wrapped into the cell."""
-    wrap = 0.5 * np.linalg.norm(lattice, axis=1).sum()
-    return np.ceil((cutoff + wrap) / perpendicular_widths(lattice)).astype(np.int64)
-
-
-def _reciprocal_reach(lattice: np.ndarray, kcut: float) -> np.ndarray:
-    """Integer reach per reciprocal vector: |m_j| = |k . a_j| / (2 pi) <= kcut |a_j| / (2 pi)."""
-    return np.floor(kcut * np.linalg.norm(lattice, axis=1) / (2.0 * math.pi)).astype(np.int64)
-
-
-def _is_monolayer_lattice(lattice: np.ndarray) -> bool:
-    scale = np.abs(lattice).max()
-    return bool(np.all(np.abs(lattice[:2, 2]) <= 1e-14 * scale) and np.all(np.abs(lattice[2, :2]) <= 1e-14 * scale))
-
-
 def grand_mobility(
-    positions,
-    lattice=None,
+    positions: npt.ArrayLike,
+    lattice: npt.ArrayLike | None = None,
     *,
     monolayer: bool = False,
     ewald_parameter: float | None = None,
@@ -376,7 +366,7 @@ def grand_mobility(
         spread = np.ptp(pos[:, 2])
         if spread > 1e-12 * max(1.0, np.abs(pos).max()):
             raise ValueError(f"monolayer mobility needs all centres in one plane z = const (z spread {spread:.3g})")
-        if lat is not None and not _is_monolayer_lattice(lat):
+        if lat is not None and not is_monolayer_lattice(lat):
             raise ValueError("monolayer mobility needs a lattice with a_1, a_2 in the xy plane and a_3 along z")
     if ewald_parameter is not None and not (
         isinstance(ewald_parameter, float | int) and math.isfinite(ewald_parameter) and ewald_parameter > 0.0
@@ -385,7 +375,9 @@ def grand_mobility(
     return _mobility(pos, lat, monolayer, ewald_parameter, float(tolerance))
 
 
-def _mobility(pos: np.ndarray, lat: np.ndarray | None, monolayer: bool, ewald_parameter, tolerance: float):
+def _mobility(
+    pos: np.ndarray, lat: np.ndarray | None, monolayer: bool, ewald_parameter: float | None, tolerance: float
+) -> np.ndarray:
     """grand_mobility for validated input (no overlap or shape checks)."""
     comps = EVEN_COMPONENTS if monolayer else np.arange(N_COMPONENTS)
     m = comps.size
@@ -397,10 +389,11 @@ def _mobility(pos: np.ndarray, lat: np.ndarray | None, monolayer: bool, ewald_pa
             pos,
             np.zeros((0, 3)),
             np.zeros((0, 3)),
-            np.zeros(3, dtype=np.int64),
+            np.zeros((1, 3)),
+            np.zeros(1),
             np.inf,
             0.0,
-            _radial_scalar_table(0.0),
+            radial_scalar_table(0.0),
             comps,
             out,
         )
@@ -413,12 +406,13 @@ def _mobility(pos: np.ndarray, lat: np.ndarray | None, monolayer: bool, ewald_pa
             xi = float(ewald_parameter)
         rcut = _real_cutoff(xi, volume, tolerance)
         kcut = _reciprocal_cutoff(xi, volume, tolerance)
+        _, shifts, shift_norms = lattice_points(lat, rcut + max_wrapped_separation(lat))
         _k.real_space_sum(
-            pos, lat, np.linalg.inv(lat), _real_reach(lat, rcut), rcut, xi, _radial_scalar_table(xi), comps, out
+            pos, lat, np.linalg.inv(lat), shifts, shift_norms, rcut, xi, radial_scalar_table(xi), comps, out
         )
-        kv, mre, mim = _k.reciprocal_terms(
-            reciprocal_lattice(lat), _reciprocal_reach(lat, kcut), kcut, xi, volume, comps, monolayer
-        )
+        recip = reciprocal_lattice(lat)
+        k_int = lattice_points(recip, kcut)[0]
+        kv, mre, mim = _k.reciprocal_terms(recip, k_int, kcut, xi, volume, comps, monolayer)
         cval, cidx, sval, sidx = _k.split_by_parity(mre, mim, comps)
         _k.reciprocal_sum(pos, kv, cval, cidx, sval, sidx, m, out)
         uf, ot, es = self_continuum(xi)

@@ -21,6 +21,7 @@ from pathlib import Path
 from ersim.analysis import ensemble_averages
 from ersim.cli.reproduce.runs import case_paths, run_cases
 from ersim.cli.reproduce.tables import comparison_rows, print_per_seed, print_table
+from ersim.config import DEFAULT_CONTACT_GAP
 from ersim.observables import TABLE2_NAMES, TABLE4_NAMES
 from ersim.paper import PaperCase, cases_by_name, select_cases
 
@@ -55,7 +56,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--no-plots", action="store_true")
     study = parser.add_argument_group("convergence (one --mason; --near-field yes or no; first values = baseline)")
     study.add_argument("--tolerances", default="2e-4", help="step-error tolerances [a]")
-    study.add_argument("--contact-gaps", default="1e-6", help="contact floors [a]")
+    study.add_argument("--contact-gaps", default=f"{DEFAULT_CONTACT_GAP:g}", help="contact floors [a]")
     study.add_argument(
         "--fixed-steps", default=None, help="explicit Euler variants with these fixed steps (the paper's integration)"
     )
