@@ -31,15 +31,22 @@ def heading_anchors(path: Path) -> set[str]:
     return anchors
 
 
-def test_api_table_lists_exactly_the_openapi_operations(tmp_path):
+def test_api_table_lists_exactly_the_openapi_operations_and_their_error_codes(tmp_path):
     spec = create_app(Settings(data_dir=tmp_path)).openapi()
     served = {
-        (method.upper(), re.sub(r"\{[^}]+\}", "{}", path)) for path, ops in spec["paths"].items() for method in ops
+        (method.upper(), re.sub(r"\{[^}]+\}", "{}", path)): {int(code) for code in op["responses"] if int(code) >= 400}
+        for path, ops in spec["paths"].items()
+        for method, op in ops.items()
     }
-    rows = re.findall(r"^\| `(GET|POST|PUT|PATCH|DELETE) (/[^`]*)` \|", (DOCS / "api.md").read_text(), re.M)
-    documented = [(method, re.sub(r"\{[^}]+\}", "{}", path)) for method, path in rows]
-    assert len(documented) == len(set(documented)), "an operation is listed twice in docs/api.md"
-    assert set(documented) == served
+    rows = re.findall(
+        r"^\| `(GET|POST|PUT|PATCH|DELETE) (/[^`]*)` \|.*\|([^|]*)\|$", (DOCS / "api.md").read_text(), re.M
+    )
+    documented = {}
+    for method, path, errors in rows:
+        key = (method, re.sub(r"\{[^}]+\}", "{}", path))
+        assert key not in documented, f"{key} is listed twice in docs/api.md"
+        documented[key] = {int(code) for code in re.findall(r"\b[45]\d\d\b", errors)}
+    assert documented == served
 
 
 def test_model_sections_cited_by_the_code_exist():
