@@ -1,10 +1,11 @@
-# ersim: the two commands of the README are `make run` and `make test`; `make lint` is the CI's other gate.
+# ersim: the two commands of the README are `make run` and `make test`; `make lint` is the CI's other gate
+# (`make test-fast`: the unit tier).
 PYTHON ?= python3
 VENV   ?= .venv
 PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed
 
-.PHONY: install run test lint bench clean browser
+.PHONY: install run test test-fast lint bench clean browser
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -28,11 +29,16 @@ browser:
 test: $(STAMP) browser
 	$(PY) -m pytest -q
 
-# style (ruff) and the one-way import layers of pyproject.toml (import-linter); typing (mypy) joins here
+# the unit tier for the development loop (about a minute): everything not marked slow
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not slow"
+
+# style (ruff) and the one-way import layers of pyproject.toml (import-linter), and typing (mypy)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/lint-imports
+	$(VENV)/bin/mypy
 
 bench: $(STAMP)
 	$(PY) -m benchmarks.run_all

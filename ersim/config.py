@@ -1,7 +1,7 @@
 """Typed, validated simulation configuration (also the JSON body of the service's jobs).
 
-Units (physics.md, "Units"): lengths in sphere radii a, time in 1/gamma_dot (with shear) or in
-eta / (2 eps (beta E)^2) (field-only runs, ``shear = false``), Mason number
+Units (docs/model.md, "Units"): lengths in sphere radii a, time in 1/gamma_dot (field-only runs, ``shear =
+false``: 1/gamma_dot at the configured Ma, i.e. Ma^-1 eta / (2 eps (beta E)^2)), Mason number
 Ma = eta gamma_dot / (2 eps (beta E)^2).
 """
 
@@ -32,6 +32,9 @@ NEAR_FIELD_EPS_RANGE = (1.0 / 40.0, 40.0)
 
 #: Largest system the service accepts (dense O(N^3) solves).
 MAX_PARTICLES = 2000
+
+#: Default contact floor [a]: the smallest surface gap the hard-sphere projection keeps (contact_gap below).
+DEFAULT_CONTACT_GAP = 1e-6
 
 
 def _finite(value):
@@ -66,12 +69,12 @@ class SimulationConfig(BaseModel):
         "random", description="random non-overlapping start, or chains formed by a field-only run"
     )
     contact_gap: FiniteFloat = Field(
-        1e-6,
+        DEFAULT_CONTACT_GAP,
         ge=1e-9,
         le=5e-2,
         description="contact floor [a]: the smallest surface gap kept by the hard-sphere projection, a surface-"
         "roughness scale (lubrication alone lets an attracted pair close to round-off); at Ma <= 1e-4 "
-        "the rheology depends on it (README, Validation)",
+        "the rheology depends on it (docs/model.md, Contact floor)",
     )
     initial_positions: list[tuple[FiniteFloat, FiniteFloat, FiniteFloat]] | None = Field(
         None, description="explicit starting centres (N x 3) [a]; overrides `initial`"
@@ -141,11 +144,6 @@ class SimulationConfig(BaseModel):
     @property
     def has_field(self) -> bool:
         return self.mason != "inf"
-
-    @property
-    def beta(self) -> float:
-        """Polarisability contrast beta = (eps_p - eps) / (eps_p + 2 eps)."""
-        return (self.eps_ratio - 1.0) / (self.eps_ratio + 2.0)
 
     def canonical_json(self) -> str:
         """Key-sorted JSON of every field (defaults included): the identity of a run."""

@@ -20,7 +20,8 @@ from ersim.dynamics.integrator import IntegratorSettings, IntegratorState, Shear
 from ersim.dynamics.model import MonolayerModel
 from ersim.geometry import check_no_overlap, minimum_gap, random_monolayer, wrap_positions
 from ersim.io import RunWriter, read_config
-from ersim.rheology import RHEOLOGY_NAMES, monolayer_rheology
+from ersim.observables import RHEOLOGY_NAMES
+from ersim.rheology import monolayer_rheology
 
 #: The chained start of the paper (Fig. 4(b)): a field-only run from the random start to t = 0.2 at
 #: Ma = 1e-3 (time in 1/gamma_dot at that Ma), used as the initial configuration at small Ma.
@@ -39,7 +40,7 @@ class Progress:
 
 
 def observables(model: MonolayerModel, positions: np.ndarray, strain: float) -> dict[str, float]:
-    """The observables of physics.md at one configuration: the rheology (paper Eqs. 35-40) of the model's
+    """The observables of docs/model.md at one configuration: the rheology (paper Eqs. 35-40) of the model's
     stresslets and electrostatic virial, ``energy`` and ``min_gap``.
 
     ``energy`` is the electrostatic energy per particle W/N in units of 4 pi eps a^3 beta E^2

@@ -1,11 +1,11 @@
 """Induced dipoles, energy, forces and virial of N equal dielectric spheres in a uniform field (paper Section III).
 
-Units (physics.md): lengths a; dipoles 4 pi eps a^3 beta E (an isolated sphere has dipole e, the unit
+Units (docs/model.md, "Units"): lengths a; dipoles 4 pi eps a^3 beta E (an isolated sphere has dipole e, the unit
 field direction); energy 4 pi eps a^3 beta E^2; forces 12 pi eps a^2 (beta E)^2; virial
 12 pi eps a^3 (beta E)^2. In these units F = -(1/(3 beta)) dW/dx.
 
 Far field: S_far = M^-1 . e with M = I - beta T the Ewald-summed dipole potential matrix (paper Eq. 26,
-ersim.electro.ewald). Near field (paper Eq. 24 at the dipole level, physics.md "Electrostatics"): every pair
+ersim.electro.ewald). Near field (paper Eq. 24 at the dipole level, docs/model.md "Electrostatics"): every pair
 (images included) closer than s_off = NEAR_FIELD_CUTOFF adds to both of its spheres
 
     Delta S = H(s) [Delta p_par(s) d d + Delta p_perp(s) (I - d d)] . e,     Delta p = p_exact - p_far,
@@ -17,32 +17,25 @@ so that dipoles, energy and forces are smooth. The energy is W = -1/2 sum_a S_a 
 cell); far-field forces are paper Eq. 30 with the many-body dipoles, near-field forces the exact derivative
 of the pair energies w = -(Delta p_par c^2 + Delta p_perp (1 - c^2)) H, c = d . e. The virial is
 -sum over pairs and images of r F, for the periodic far field the Ewald strain derivative of W (reciprocal
-part included); its yx component gives eta_xF (physics.md).
+part included); its yx component gives eta_xF (paper Eq. 36c).
 """
 
 from __future__ import annotations
 
-import contextlib
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import scipy.linalg
 
-from ersim.geometry import validate_lattice, validate_positions
+from ersim.geometry import check_pair_separations, pairs_within, validate_lattice, validate_positions
+from ersim.runtime import single_threaded_blas
 
 from . import _ewald_kernels as _k
-from .ewald import (
-    DEFAULT_ACCURACY,
-    EwaldParameters,
-    _far_field_forces,
-    _lattice_sums,
-    _max_wrapped_separation,
-    _propagator,
-    _sorted_lattice_points,
-    _workspace,
-    beta_from_eps_ratio,
-    ewald_parameters,
-)
+from . import two_sphere
+from .dielectric import beta_from_eps_ratio
+from .ewald import DEFAULT_ACCURACY, EwaldParameters, ewald_parameters, ewald_workspace
 
 #: Pair corrections are applied in full below this centre distance [a] ... The correction decays as s^-8
 #: (induced quadrupoles): Delta p_par(10) = 2.5e-8, 5.4e-8, 8.0e-8 and Delta p_par(12) = 5.8e-9, 1.2e-8, 1.9e-8
@@ -74,7 +67,7 @@ class ElectrostaticResult:
     n_near_pairs: int
 
 
-def _validated_field(field) -> np.ndarray:
+def _validated_field(field: npt.ArrayLike) -> np.ndarray:
     """Unit vector along ``field`` (any non-zero finite 3-vector)."""
     arr = np.asarray(field, dtype=np.float64)
     if arr.shape != (3,):
@@ -87,7 +80,7 @@ def _validated_field(field) -> np.ndarray:
     return arr / norm
 
 
-def _is_unit_ratio(eps_ratio) -> bool:
+def _is_unit_ratio(eps_ratio: float) -> bool:
     """True if eps_ratio converts to the float 1.0 (unpolarised spheres)."""
     try:
         return float(eps_ratio) == 1.0
@@ -104,68 +97,25 @@ def _switch(s: np.ndarray, start: float, stop: float) -> tuple[np.ndarray, np.nd
     return h, dh
 
 
-def pair_dipole_correction(s, eps_ratio):
+#: A pair correction: (s (P,), eps_ratio) -> (dp_par, dp_perp, d dp_par/ds, d dp_perp/ds), each (P,).
+PairCorrection = Callable[[np.ndarray, float], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+
+
+def pair_dipole_correction(s: np.ndarray, eps_ratio: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Near-field correction C_2B - C_2B_inf of an equal pair: exact minus dipole-level response.
 
     ``s`` (P,) centre distances r/a >= 2. Returns (dp_par, dp_perp, d dp_par/ds, d dp_perp/ds), each (P,), in
     units of the isolated dipole (per sphere), from ersim.electro.two_sphere (engineer C).
     """
-    from . import two_sphere
-
     exact = two_sphere.pair_dipole_response(s, eps_ratio)
     far = two_sphere.pair_dipole_response_far_field(s, eps_ratio)
-    return tuple(np.asarray(x, dtype=np.float64) - np.asarray(y, dtype=np.float64) for x, y in zip(exact, far))
-
-
-def _pair_search(positions, lattice, cutoff):
-    """Pairs and images closer than ``cutoff`` [a] (ersim.geometry.pairs_within convention), numba path."""
-    if lattice is None:
-        eye = np.eye(3)
-        shifts, norms, positive = np.zeros((1, 3)), np.zeros(1), np.zeros(1, dtype=np.bool_)
-        return _k.pairs_within_kernel(positions, eye, eye, False, shifts, norms, positive, cutoff)
-    ints, shifts, norms = _sorted_lattice_points(lattice, cutoff + _max_wrapped_separation(lattice))
-    first = np.where(ints[:, 0] != 0, ints[:, 0], np.where(ints[:, 1] != 0, ints[:, 1], ints[:, 2]))
-    return _k.pairs_within_kernel(
-        positions, lattice, np.linalg.inv(lattice), True, np.ascontiguousarray(shifts), norms, first > 0, cutoff
-    )
-
-
-def _raise_overlap(i, j, distance):
-    """ValueError naming the overlapping pairs (centre distance < 2a)."""
-    bad = np.flatnonzero(distance < 2.0)
-    order = bad[np.argsort(distance[bad])]
-    listed = "; ".join(
-        f"{int(i[k])} and {int(j[k])} (centre distance {distance[k]:.6g}, overlap {2.0 - distance[k]:.3g})"
-        for k in order[:5]
-    )
-    more = f" and {order.size - 5} more" if order.size > 5 else ""
-    raise ValueError(f"spheres overlap: {listed}{more}")
-
-
-#: From this matrix size on the factorisation runs with single-threaded BLAS: on a loaded machine
-#: OpenBLAS threads contend (300 x 300 Cholesky: 0.9 ms single-threaded, up to 0.4 s with 2 busy threads).
-_SINGLE_THREAD_FROM = 120
-_BLAS_CONTROLLER = []
-
-
-def _blas_limit(size: int):
-    """Context limiting BLAS to one thread for matrices of ``size`` >= _SINGLE_THREAD_FROM (threadpoolctl)."""
-    if size < _SINGLE_THREAD_FROM:
-        return contextlib.nullcontext()
-    if not _BLAS_CONTROLLER:
-        try:
-            from threadpoolctl import ThreadpoolController
-        except ImportError:  # optional: without it BLAS keeps its own thread count
-            _BLAS_CONTROLLER.append(None)
-        else:
-            _BLAS_CONTROLLER.append(ThreadpoolController())
-    controller = _BLAS_CONTROLLER[0]
-    return contextlib.nullcontext() if controller is None else controller.limit(limits=1, user_api="blas")
+    dp_par, dp_perp, ddp_par, ddp_perp = (np.asarray(x, dtype=np.float64) - y for x, y in zip(exact, far))
+    return dp_par, dp_perp, ddp_par, ddp_perp
 
 
 def _solve_symmetric(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Solve M x = rhs for the symmetric potential matrix: Cholesky, or LDL^T if M is not positive definite."""
-    with _blas_limit(matrix.shape[0]):
+    with single_threaded_blas(matrix.shape[0]):
         try:
             factor = scipy.linalg.cho_factor(matrix, check_finite=False)
             return scipy.linalg.cho_solve(factor, rhs, check_finite=False)
@@ -178,11 +128,11 @@ def _solve_symmetric(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 
 
 def evaluate(
-    positions,
-    lattice,
-    eps_ratio,
-    field=(0.0, 1.0, 0.0),
-    near_field=True,
+    positions: npt.ArrayLike,
+    lattice: npt.ArrayLike | None,
+    eps_ratio: float,
+    field: npt.ArrayLike = (0.0, 1.0, 0.0),
+    near_field: bool = True,
     *,
     allow_unpolarised: bool = False,
     ewald_accuracy: float = DEFAULT_ACCURACY,
@@ -214,17 +164,17 @@ def evaluate(
 
 
 def _evaluate(
-    positions,
-    lattice,
-    eps_ratio,
-    field,
-    near_field,
+    positions: npt.ArrayLike,
+    lattice: npt.ArrayLike | None,
+    eps_ratio: float,
+    field: npt.ArrayLike,
+    near_field: bool,
     *,
-    allow_unpolarised,
-    ewald_accuracy,
-    ewald_alpha,
-    correction,
-    taper=(NEAR_FIELD_TAPER_START, NEAR_FIELD_CUTOFF),
+    allow_unpolarised: bool,
+    ewald_accuracy: float,
+    ewald_alpha: float | None,
+    correction: PairCorrection,
+    taper: tuple[float, float] = (NEAR_FIELD_TAPER_START, NEAR_FIELD_CUTOFF),
 ) -> ElectrostaticResult:
     """evaluate() with the pair-correction function ``correction(s, eps_ratio) -> (dp_par, dp_perp, d/ds ...)``.
 
@@ -251,21 +201,20 @@ def _evaluate(
     if not (2.0 <= taper_start < cutoff):
         raise ValueError(f"near-field taper must satisfy 2 <= start < cutoff, got {taper}")
 
-    pair_i, pair_j, pair_r = _pair_search(positions, lattice, cutoff if near_field else 2.0)
-    pair_s = np.sqrt(np.einsum("ij,ij->i", pair_r, pair_r))
-    if pair_s.size and pair_s.min() < 2.0:
-        _raise_overlap(pair_i, pair_j, pair_s)
+    pairs = pairs_within(positions, lattice, cutoff if near_field else 2.0)
+    check_pair_separations(pairs)
+    pair_i, pair_j, pair_r, pair_s = pairs.i, pairs.j, pairs.r, pairs.distance
 
     params = None
     if lattice is not None:
         params = ewald_parameters(lattice, n, ewald_accuracy, ewald_alpha)
-    workspace = _workspace(positions, _lattice_sums(lattice, params))
-    matrix = _propagator(workspace)
+    workspace = ewald_workspace(positions, lattice, params)
+    matrix = workspace.propagator()
     matrix *= -beta
     matrix[np.diag_indices(3 * n)] += 1.0
     rhs = np.tile(unit_field, n)
     dipoles = _solve_symmetric(matrix, rhs).reshape(n, 3)
-    pair_forces, virial = _far_field_forces(workspace, dipoles)
+    pair_forces, virial = workspace.far_field_forces(dipoles)
 
     n_near = 0
     if near_field and pair_s.size:  # the search above found exactly the pairs inside the cutoff

@@ -16,10 +16,11 @@ and resizable along the first (time) axis. Steps strictly increase within a seri
 are separate series; the runner writes both at each output time, and MDAnalysis (which indexes every
 observable by frame number) needs that cadence.
 
-Units are reduced (physics.md, "Units"): lengths in sphere radii a, time in 1/gamma_dot (field-only runs:
+Units are reduced (docs/model.md, "Units"): lengths in sphere radii a, time in 1/gamma_dot (field-only runs:
 1/gamma_dot at the configured Ma, the paper's Fig. 4 convention), viscosities relative to eta, normal stress differences in
 eta gamma_dot, energy per particle in 4 pi eps a^3 beta E^2 (as ersim.dynamics.model defines it). Each
-dataset states its unit in the attribute ``ersim_unit``. The H5MD attribute ``unit`` is left out on
+dataset states its unit in the attribute ``ersim_unit``, an observable's from its record in the registry
+:mod:`ersim.observables`. The H5MD attribute ``unit`` is left out on
 purpose: MDAnalysis raises on unit strings it does not know, and "a" is not one of them; open the file
 with ``MDAnalysis.coordinates.H5MD.H5MDReader(path, convert_units=False)``.
 
@@ -62,27 +63,13 @@ import numpy as np
 from ersim import __version__
 from ersim.config import SimulationConfig
 from ersim.geometry.lattice import validate_lattice, validate_positions
+from ersim.observables import BY_NAME, LENGTH_UNIT, RECORDED_NAMES, time_unit
 
 FORMAT_NAME = "ersim-h5md"
 FORMAT_VERSION = 1
 
-#: Names of the scalar observables a run may record (physics.md, "Rheology of the monolayer").
-OBSERVABLE_NAMES: tuple[str, ...] = (
-    "eta_T",
-    "eta_H",
-    "eta_SP",
-    "eta_xF",
-    "eta_ER",
-    "chi_T",
-    "chi_H",
-    "chi_ER",
-    "chi_SP",
-    "chi_xF",
-    "energy",
-    "min_gap",
-    "dt",
-    "contact_pushes",
-)
+#: Names of the scalar observables a run records, in file order (the registry, ersim.observables).
+OBSERVABLE_NAMES: tuple[str, ...] = RECORDED_NAMES
 
 _POSITION = "particles/all/position"
 _EDGES = "particles/all/box/edges"
@@ -94,24 +81,6 @@ _SLOT_CHUNK = 1 << 16
 
 class NotAnErsimFileError(ValueError):
     """The file exists but is not an HDF5 results file written by ersim."""
-
-
-def _time_unit(shear: bool) -> str:
-    return "1/gamma_dot" if shear else "1/gamma_dot at the run's Ma, i.e. Ma^-1 eta/(2 eps (beta E)^2)"
-
-
-def _observable_unit(name: str, shear: bool) -> str:
-    if name.startswith("eta_"):
-        return "eta (relative viscosity)"
-    if name.startswith("chi_"):
-        return "eta gamma_dot"
-    if name == "energy":
-        return "4 pi eps a^3 beta E^2 per particle"
-    if name == "min_gap":
-        return "a"
-    if name == "contact_pushes":
-        return "pair pushes of the contact projection since the previous frame (a count)"
-    return _time_unit(shear)
 
 
 def _create_series(
@@ -153,16 +122,18 @@ def _create_layout(
     creator.attrs["version"] = __version__
     f.create_group("parameters").attrs["ersim_config"] = config_json
 
-    time_unit = _time_unit(shear)
+    series_time_unit = time_unit(shear)
     frame_chunk = max(1, _FRAME_CHUNK_BYTES // (24 * n_particles))
-    _create_series(f.create_group(_POSITION), (n_particles, 3), frame_chunk, time_unit, "a")
+    _create_series(f.create_group(_POSITION), (n_particles, 3), frame_chunk, series_time_unit, LENGTH_UNIT)
     box = f["particles/all"].create_group("box")
     box.attrs["dimension"] = np.int32(3)
     box.attrs["boundary"] = np.array([b"periodic"] * 3, dtype="S8")
-    _create_series(box.create_group("edges"), (3, 3), _SERIES_CHUNK, time_unit, "a")
+    _create_series(box.create_group("edges"), (3, 3), _SERIES_CHUNK, series_time_unit, LENGTH_UNIT)
     observables = f.create_group("observables")
     for name in observable_names:
-        _create_series(observables.create_group(name), (), _SERIES_CHUNK, time_unit, _observable_unit(name, shear))
+        _create_series(
+            observables.create_group(name), (), _SERIES_CHUNK, series_time_unit, BY_NAME[name].unit_in(shear)
+        )
 
     ckpt = f.create_group(_CHECKPOINT)
     for k in (0, 1):
@@ -334,14 +305,16 @@ class RunWriter:
     def __init__(self, file: h5py.File, path: Path, flush_interval: float):
         if not (isinstance(flush_interval, numbers.Real) and 0.0 <= flush_interval < math.inf):
             raise ValueError(f"flush_interval must be a finite number of seconds >= 0, got {flush_interval!r}")
-        self._file = file
-        self._path = path
-        self._flush_interval = float(flush_interval)
-        self._last_flush = time_module.monotonic()
-        self._n_particles = int(file[_POSITION]["value"].shape[1])
-        self._groups = {g.name: g for g in series_groups(file)}
+        self._file: h5py.File = file
+        self._path: Path = path
+        self._flush_interval: float = float(flush_interval)
+        self._last_flush: float = time_module.monotonic()
+        self._n_particles: int = int(file[_POSITION]["value"].shape[1])
+        self._groups: dict[str, h5py.Group] = {g.name: g for g in series_groups(file)}
         # dataset handles looked up once: h5py's name lookup dominates the cost of small appends
-        self._datasets = {name: {key: g[key] for key in ("value", "time", "step")} for name, g in self._groups.items()}
+        self._datasets: dict[str, dict[str, h5py.Dataset]] = {
+            name: {key: g[key] for key in ("value", "time", "step")} for name, g in self._groups.items()
+        }
         self._pending: dict[str, list] = {name: [] for name in self._groups}
         self._last_step: dict[str, int] = {}
         self._refresh_last_steps()

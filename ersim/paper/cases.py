@@ -9,9 +9,6 @@ from dataclasses import dataclass
 from ersim.config import SimulationConfig
 from ersim.paper.tables import TABLE_II, TABLE_IV, read_table
 
-VISCOSITIES = ("eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER")
-NORMAL_STRESSES = ("chi_T", "chi_H", "chi_ER")
-
 
 @dataclass(frozen=True)
 class PaperCase:

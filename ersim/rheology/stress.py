@@ -1,6 +1,6 @@
 """Bulk rheology of the sheared ER monolayer from stresslets and the electrostatic virial (paper Eqs. 35-40).
 
-Derivation of the prefactors (physics.md, "Rheology of the monolayer"; Batchelor 1970 for the bulk stress).
+Derivation of the prefactors (docs/model.md, "Rheology"; paper Eq. 6; Batchelor 1970 for the bulk stress).
 The particle contribution to the bulk stress of a suspension is
 
     Sigma^p = n <S^H> + n <S^P> - n <x F^P>,      n = N / (A 2a)
@@ -39,9 +39,6 @@ import math
 import numbers
 
 import numpy as np
-
-#: Keys of :func:`monolayer_rheology`'s result (the rheology observables of ersim.io).
-RHEOLOGY_NAMES = ("eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER", "chi_T", "chi_H", "chi_ER", "chi_SP", "chi_xF")
 
 
 def _validate_stresslets(stresslets, name: str) -> np.ndarray:
@@ -104,7 +101,7 @@ def monolayer_rheology(
         mason: Ma > 0, or math.inf / "inf" for no field (electrostatic virial term vanishes).
     Returns:
         {"eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER" [eta], "chi_T", "chi_H", "chi_ER", "chi_SP",
-        "chi_xF" [eta gamma_dot]}.
+        "chi_xF" [eta gamma_dot]}: the ``RHEOLOGY_NAMES`` of :mod:`ersim.observables`.
     """
     s_h = _validate_stresslets(stresslets_hydrodynamic, "stresslets_hydrodynamic")
     s_p = _validate_stresslets(stresslets_interparticle, "stresslets_interparticle")
@@ -147,7 +144,7 @@ def monolayer_rheology(
 
 
 def shear_stress_electrostatic(eta_total: float, mason) -> float:
-    """Shear stress in electrostatic units, tau = eta_T Ma (physics.md; paper Fig. 6) [2 eps (beta E)^2]."""
+    """Shear stress in electrostatic units, tau = eta_T Ma (paper Fig. 6) [2 eps (beta E)^2]."""
     mason = _validate_mason(mason)
     if math.isinf(mason):
         raise ValueError("the electrostatic stress unit does not exist without a field (Ma = inf)")

@@ -350,22 +350,6 @@ def test_cubic_cell_axis_permutation(near_field):
     assert rot.energy == pytest.approx(res.energy, rel=1e-12)
 
 
-@pytest.mark.parametrize("config", list(CONFIGS))
-def test_pair_search_matches_geometry(config):
-    """The numba near-field pair search returns exactly ersim.geometry.pairs_within's pairs and vectors."""
-    from ersim.geometry import pairs_within
-
-    pos, lattice, _ = CONFIGS[config]()
-    i, j, r = evaluate_module._pair_search(pos, lattice, 6.5)
-    ref = pairs_within(pos, lattice, 6.5)
-    ours = sorted(zip(i.tolist(), j.tolist(), np.round(r, 9).tolist()))
-    theirs = sorted(zip(ref.i.tolist(), ref.j.tolist(), np.round(ref.r, 9).tolist()))
-    assert len(ours) == len(theirs) > 0
-    for a, b in zip(ours, theirs):
-        assert a[:2] == b[:2]
-        np.testing.assert_allclose(a[2], b[2], atol=1e-8)
-
-
 def test_forces_near_contact_many_body():
     """Four spheres, one pair at gap 0.01, eps_p/eps = 10: forces = -dW/dx with the exact near field
     (central differences h = 1e-6, 1e-7 of max |F|; measured 2e-10 at eps 40)."""
@@ -391,7 +375,7 @@ def test_forces_near_contact_many_body():
 @pytest.mark.parametrize("near_field", [False, True])
 def test_sheared_chain_resists_shear(near_field):
     """A field-aligned chain tilted by the shear u = y e_x (top to +x) is pulled back: the field-direction
-    torque gives the top sphere F_x < 0, so virial_yx = -sum r_y F_x > 0 (eta_xF > 0, physics.md)."""
+    torque gives the top sphere F_x < 0, so virial_yx = -sum r_y F_x > 0 (eta_xF > 0, paper Eq. 36c)."""
     chain = np.array([[0.0, 0.0, 0.0], [0.3, 2.05, 0.0], [0.6, 4.1, 0.0]])
     res = evaluate(chain, None, 4.0, (0, 1, 0), near_field)
     assert res.forces[2, 0] < 0 < res.forces[0, 0]

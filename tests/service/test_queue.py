@@ -12,7 +12,6 @@ import time
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
-from service_support import expire_leases
 from sqlalchemy import inspect, select, text, update
 
 from ersim.config import SimulationConfig
@@ -28,6 +27,7 @@ from server.store import (
 from server.store.db import readonly
 from server.store.migrate import current_revision, downgrade, upgrade
 from server.store.models import Base
+from tests.support.service import expire_leases
 
 CONFIG = SimulationConfig(n_particles=4, duration=1.0, output_interval=0.1)
 
@@ -49,6 +49,7 @@ def _claimer(url: str, worker_id: str, out_path: str, start_line) -> None:
         json.dump(claimed, handle)
 
 
+@pytest.mark.slow  # 4 claiming processes
 def test_claim_is_atomic_across_processes(store, db_url, tmp_path):
     ids = submit_many(store, 160)
     ctx = multiprocessing.get_context("spawn")

@@ -10,10 +10,13 @@ import xml.etree.ElementTree as ET
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
-from web_support import ROOT, ServerProcess, wait_for
 
 from ersim.paper import paper_points
 from server.routes.plots import DPI, render
+from tests.support import ROOT
+from tests.support.service import ServerProcess, wait_for
+
+pytestmark = pytest.mark.slow  # a real ersim serve process, its worker and its plots
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 #: Natural sizes of the figures of ersim.analysis.plots (inches) at DPI pixels per inch.

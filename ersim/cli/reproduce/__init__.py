@@ -1,7 +1,7 @@
 """``ersim reproduce table2|table4|fig4|convergence``: rerun the paper's cases and print ours beside the paper's.
 
-Cases are those of Tables II-IV of Bonnecaze & Brady (1992) (``../shared/reference/*.csv`` in the
-repository's workspace; a copy of the numbers ships in ``ersim/data``): N = 25, phi_A = 0.4,
+Cases are those of Tables II-IV of Bonnecaze & Brady (1992) (transcribed in ``ersim/data/*.csv``,
+which ships with the package): N = 25, phi_A = 0.4,
 eps_p/eps = 4, square cell, Ma = inf ... 1e-4, with and without near-field electrostatics; N = 49 and
 the 2:1 box of 50 with ``--large``. Each case runs in its own process into ``OUTDIR/<case>.h5``
 (an existing complete file is reused, a partial one resumed); ``--seeds`` runs every case once per seed
@@ -21,7 +21,9 @@ from pathlib import Path
 from ersim.analysis import ensemble_averages
 from ersim.cli.reproduce.runs import case_paths, run_cases
 from ersim.cli.reproduce.tables import comparison_rows, print_per_seed, print_table
-from ersim.paper import NORMAL_STRESSES, VISCOSITIES, PaperCase, cases_by_name, select_cases
+from ersim.config import DEFAULT_CONTACT_GAP
+from ersim.observables import TABLE2_NAMES, TABLE4_NAMES
+from ersim.paper import PaperCase, cases_by_name, select_cases
 
 
 def main(argv: list[str]) -> int:
@@ -54,7 +56,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--no-plots", action="store_true")
     study = parser.add_argument_group("convergence (one --mason; --near-field yes or no; first values = baseline)")
     study.add_argument("--tolerances", default="2e-4", help="step-error tolerances [a]")
-    study.add_argument("--contact-gaps", default="1e-6", help="contact floors [a]")
+    study.add_argument("--contact-gaps", default=f"{DEFAULT_CONTACT_GAP:g}", help="contact floors [a]")
     study.add_argument(
         "--fixed-steps", default=None, help="explicit Euler variants with these fixed steps (the paper's integration)"
     )
@@ -86,7 +88,7 @@ def main(argv: list[str]) -> int:
     except ValueError as exc:
         print(f"ersim reproduce: {exc}", file=sys.stderr)
         return 2
-    names = VISCOSITIES if args.target == "table2" else NORMAL_STRESSES
+    names = TABLE2_NAMES if args.target == "table2" else TABLE4_NAMES
     paths = {case.name: case_paths(outdir, case, seeds) for case in cases}
     averages = {case.name: ensemble_averages(paths[case.name], args.transient) for case in cases}
     rows = comparison_rows(cases, averages, names)
