@@ -200,7 +200,7 @@ def list_jobs(
 @router.get(
     "/{job_id}",
     response_model=JobPublic,
-    responses=problem_responses(404),
+    responses=problem_responses(404, 422),
     summary="Status, progress, attempts, timings and error of a job",
 )
 def get_job(job_id: JobId, store: StoreDep):
@@ -211,7 +211,7 @@ def get_job(job_id: JobId, store: StoreDep):
     "/{job_id}/cancel",
     status_code=202,
     response_model=JobPublic,
-    responses=problem_responses(404, 409),
+    responses=problem_responses(404, 409, 422),
     summary="Cancel a queued job now, or a running one at its next checkpoint",
 )
 def cancel_job(job_id: JobId, store: StoreDep):
@@ -226,7 +226,7 @@ def cancel_job(job_id: JobId, store: StoreDep):
 @router.get(
     "/{job_id}/rheology",
     response_model=RheologyOut,
-    responses=problem_responses(404, 409, 410, 503),
+    responses=problem_responses(404, 409, 410, 422, 503),
     summary="Time-averaged viscosities, normal stress differences and energy with 95% CI",
 )
 @results.time_bounded
@@ -396,7 +396,7 @@ def get_trajectory(
     response_class=FileResponse,
     responses={
         200: {"content": {"application/x-hdf5": {}}, "description": "the H5MD results file"},
-        **problem_responses(404, 409, 410, 503),
+        **problem_responses(404, 409, 410, 422, 503),
     },
     summary="Download the job's HDF5 (H5MD) file once the job has stopped running",
 )

@@ -122,7 +122,7 @@ async def create_sweep(request: Request, response: Response, store: StoreDep, se
 @router.get(
     "/{sweep_id}",
     response_model=SweepOut,
-    responses=problem_responses(404, 503),
+    responses=problem_responses(404, 422, 503),
     summary="The sweep's jobs and its flow curve (eta_T +- CI against Ma) so far",
 )
 @results.time_bounded
