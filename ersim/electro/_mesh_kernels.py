@@ -1,0 +1,436 @@
+"""Numba kernels of the smooth particle-mesh Ewald (SPME) dipole operator: cell-list pair search, real-space
+pair tensors and their action, cardinal B-spline spreading and interpolation, the wave-space convolution and
+the wave-space strain derivative.
+
+Grid conventions: a (3, K0, K1, K2) real array per Cartesian dipole component; grid axis alpha runs along the
+lattice vector a_alpha, grid point g has fractional coordinates g_alpha / K_alpha. A particle with wrapped
+fractional coordinates f (in [0, 1)) sits at u_alpha = K_alpha f_alpha and touches the P grid points
+floor(u_alpha) - j, j = 0 .. P-1, with weight M_P(frac(u_alpha) + j) (Essmann et al., J. Chem. Phys. 103, 8577
+(1995), Eqs. 4.1-4.4; M_P the cardinal B-spline of order P, support (0, P)). Inputs are validated by the
+Python callers (ersim.electro.mesh); kernels do no checking.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ._ewald_kernels import _radial
+
+
+@numba.njit(cache=True)
+def cell_list_pairs(frac, lattice, n_bins, reach, cutoff):
+    """Pairs (i < j, or i == j with a lexicographically positive image) with |x_j + n - x_i| < ``cutoff``.
+
+    ``frac`` (N, 3): fractional coordinates wrapped into [0, 1); ``n_bins`` (3,): cells per lattice direction;
+    ``reach`` (3,): neighbour cells searched each way, with reach_alpha >= cutoff n_alpha / w_alpha (w_alpha the
+    perpendicular cell width), so that every image within the cutoff is found once, also when the cutoff
+    exceeds the cell. Returns (i, j, r) with r (P, 3) = x_j + n - x_i [a] (ersim.geometry.pairs_within
+    convention). O(N) for a fixed density and cutoff.
+    """
+    n = frac.shape[0]
+    n_cells = n_bins[0] * n_bins[1] * n_bins[2]
+    cell_of = np.empty(n, dtype=np.int64)
+    bins = np.empty((n, 3), dtype=np.int64)
+    counts = np.zeros(n_cells + 1, dtype=np.int64)
+    for p in range(n):
+        for ax in range(3):
+            b = int(frac[p, ax] * n_bins[ax])
+            bins[p, ax] = min(max(b, 0), n_bins[ax] - 1)
+        cell_of[p] = (bins[p, 0] * n_bins[1] + bins[p, 1]) * n_bins[2] + bins[p, 2]
+        counts[cell_of[p] + 1] += 1
+    for c in range(n_cells):
+        counts[c + 1] += counts[c]
+    members = np.empty(n, dtype=np.int64)
+    fill = counts[:n_cells].copy()
+    for p in range(n):
+        members[fill[cell_of[p]]] = p
+        fill[cell_of[p]] += 1
+
+    cut2 = cutoff * cutoff
+    capacity = max(64, 16 * n)
+    out_i = np.empty(capacity, dtype=np.int64)
+    out_j = np.empty(capacity, dtype=np.int64)
+    out_r = np.empty((capacity, 3))
+    count = 0
+    for i in range(n):
+        for d0 in range(-reach[0], reach[0] + 1):
+            t0 = bins[i, 0] + d0
+            w0 = t0 % n_bins[0]
+            s0 = (t0 - w0) // n_bins[0]
+            for d1 in range(-reach[1], reach[1] + 1):
+                t1 = bins[i, 1] + d1
+                w1 = t1 % n_bins[1]
+                s1 = (t1 - w1) // n_bins[1]
+                for d2 in range(-reach[2], reach[2] + 1):
+                    t2 = bins[i, 2] + d2
+                    w2 = t2 % n_bins[2]
+                    s2 = (t2 - w2) // n_bins[2]
+                    self_ok = s0 > 0 or (s0 == 0 and (s1 > 0 or (s1 == 0 and s2 > 0)))
+                    cell = (w0 * n_bins[1] + w1) * n_bins[2] + w2
+                    for m in range(counts[cell], counts[cell + 1]):
+                        j = members[m]
+                        if j < i or (j == i and not self_ok):
+                            continue
+                        f0 = frac[j, 0] + s0 - frac[i, 0]
+                        f1 = frac[j, 1] + s1 - frac[i, 1]
+                        f2 = frac[j, 2] + s2 - frac[i, 2]
+                        r0 = f0 * lattice[0, 0] + f1 * lattice[1, 0] + f2 * lattice[2, 0]
+                        r1 = f0 * lattice[0, 1] + f1 * lattice[1, 1] + f2 * lattice[2, 1]
+                        r2 = f0 * lattice[0, 2] + f1 * lattice[1, 2] + f2 * lattice[2, 2]
+                        if r0 * r0 + r1 * r1 + r2 * r2 >= cut2:
+                            continue
+                        if count == capacity:
+                            capacity *= 2
+                            grown_i = np.empty(capacity, dtype=np.int64)
+                            grown_j = np.empty(capacity, dtype=np.int64)
+                            grown_r = np.empty((capacity, 3))
+                            grown_i[:count] = out_i[:count]
+                            grown_j[:count] = out_j[:count]
+                            grown_r[:count] = out_r[:count]
+                            out_i, out_j, out_r = grown_i, grown_j, grown_r
+                        out_i[count] = i
+                        out_j[count] = j
+                        out_r[count, 0] = r0
+                        out_r[count, 1] = r1
+                        out_r[count, 2] = r2
+                        count += 1
+    return out_i[:count].copy(), out_j[:count].copy(), out_r[:count].copy()
+
+
+@numba.njit(cache=True)
+def real_space_pair_tensors(r, alpha, r_cut):
+    """T_real = C r r - B I (ersim.electro._ewald_kernels) of each pair separation r (P, 3) shorter than r_cut.
+
+    Returns (P, 6): the components xx, yy, zz, xy, xz, yz [a^-3]; pairs at or beyond r_cut get zeros.
+    """
+    out = np.zeros((r.shape[0], 6))
+    rc2 = r_cut * r_cut
+    for p in range(r.shape[0]):
+        r0 = r[p, 0]
+        r1 = r[p, 1]
+        r2 = r[p, 2]
+        d2 = r0 * r0 + r1 * r1 + r2 * r2
+        if d2 >= rc2:
+            continue
+        b, c, _ = _radial(d2, alpha)
+        out[p, 0] = c * r0 * r0 - b
+        out[p, 1] = c * r1 * r1 - b
+        out[p, 2] = c * r2 * r2 - b
+        out[p, 3] = c * r0 * r1
+        out[p, 4] = c * r0 * r2
+        out[p, 5] = c * r1 * r2
+    return out
+
+
+@numba.njit(cache=True)
+def real_space_action(pair_i, pair_j, tensors, dipoles, out):
+    """Add sum over pairs and images of T_real . p to ``out`` (N, 3): both ends of a pair, both images +-n of a
+    particle's own image pair (T_real is even in r)."""
+    for p in range(pair_i.shape[0]):
+        i = pair_i[p]
+        j = pair_j[p]
+        t = tensors[p]
+        pj0 = dipoles[j, 0]
+        pj1 = dipoles[j, 1]
+        pj2 = dipoles[j, 2]
+        pi0 = dipoles[i, 0]
+        pi1 = dipoles[i, 1]
+        pi2 = dipoles[i, 2]
+        out[i, 0] += t[0] * pj0 + t[3] * pj1 + t[4] * pj2
+        out[i, 1] += t[3] * pj0 + t[1] * pj1 + t[5] * pj2
+        out[i, 2] += t[4] * pj0 + t[5] * pj1 + t[2] * pj2
+        out[j, 0] += t[0] * pi0 + t[3] * pi1 + t[4] * pi2
+        out[j, 1] += t[3] * pi0 + t[1] * pi1 + t[5] * pi2
+        out[j, 2] += t[4] * pi0 + t[5] * pi1 + t[2] * pi2
+
+
+@numba.njit(cache=True)
+def real_space_forces(pair_i, pair_j, r, alpha, r_cut, dipoles, forces, virial):
+    """Real-space dipolar forces and virial of fixed dipoles S over the pairs (i, j, r = x_j + n - x_i).
+
+    With f(r) = S_j . T_real(r) . S_i, adds (1/3) grad f to forces[j] and subtracts it from forces[i]
+    (paper Eq. 30, units 12 pi eps a^2 (beta E)^2), and -(1/3) r grad f to ``virial`` (each unordered
+    pair-image once; the same sums as ersim.electro._ewald_kernels.real_space_forces).
+    """
+    rc2 = r_cut * r_cut
+    third = 1.0 / 3.0
+    g = np.empty(3)
+    for p in range(pair_i.shape[0]):
+        r0 = r[p, 0]
+        r1 = r[p, 1]
+        r2 = r[p, 2]
+        d2 = r0 * r0 + r1 * r1 + r2 * r2
+        if d2 >= rc2:
+            continue
+        i = pair_i[p]
+        j = pair_j[p]
+        _, cc, dd = _radial(d2, alpha)
+        si_sj = dipoles[i, 0] * dipoles[j, 0] + dipoles[i, 1] * dipoles[j, 1] + dipoles[i, 2] * dipoles[j, 2]
+        si_r = dipoles[i, 0] * r0 + dipoles[i, 1] * r1 + dipoles[i, 2] * r2
+        sj_r = dipoles[j, 0] * r0 + dipoles[j, 1] * r1 + dipoles[j, 2] * r2
+        for k in range(3):
+            g[k] = cc * (r[p, k] * si_sj + dipoles[j, k] * si_r + dipoles[i, k] * sj_r) - dd * r[p, k] * si_r * sj_r
+        for k in range(3):
+            forces[j, k] += third * g[k]
+            forces[i, k] -= third * g[k]
+        for a in range(3):
+            for b in range(3):
+                virial[a, b] -= third * r[p, a] * g[b]
+
+
+@numba.njit(cache=True, inline="always")
+def _bspline(w, order, vals, dvals):
+    """vals[j] = M_P(w + j) and dvals[j] = M_P'(w + j), j = 0 .. P-1, for w in [0, 1) (P = ``order`` >= 3).
+
+    Recursion M_k(x) = [x M_{k-1}(x) + (k - x) M_{k-1}(x - 1)] / (k - 1) from M_2(x) = 1 - |x - 1|, and
+    M_k'(x) = M_{k-1}(x) - M_{k-1}(x - 1) (Essmann et al. 1995, Eqs. 4.1-4.2).
+    """
+    vals[0] = w
+    vals[1] = 1.0 - w
+    for j in range(2, order):
+        vals[j] = 0.0
+    for k in range(3, order + 1):
+        if k == order:
+            dvals[0] = vals[0]
+            for j in range(1, order):
+                dvals[j] = vals[j] - vals[j - 1]
+        inv = 1.0 / (k - 1)
+        for j in range(k - 1, 0, -1):
+            x = w + j
+            vals[j] = (x * vals[j] + (k - x) * vals[j - 1]) * inv
+        vals[0] = w * vals[0] * inv
+
+
+@numba.njit(cache=True)
+def bspline_values(w, order):
+    """(M_P(w + j), M_P'(w + j)) for j = 0 .. P-1, each (P,)."""
+    vals = np.empty(order)
+    dvals = np.empty(order)
+    _bspline(w, order, vals, dvals)
+    return vals, dvals
+
+
+@numba.njit(cache=True)
+def spread(frac, grid_shape, order, dipoles, out):
+    """out (3, K0, K1, K2) <- the dipoles spread on the grid with the order-P B-spline weights."""
+    k0, k1, k2 = grid_shape[0], grid_shape[1], grid_shape[2]
+    out[:] = 0.0
+    v0 = np.empty(order)
+    v1 = np.empty(order)
+    v2 = np.empty(order)
+    dv = np.empty(order)
+    for p in range(frac.shape[0]):
+        u0 = frac[p, 0] * k0
+        u1 = frac[p, 1] * k1
+        u2 = frac[p, 2] * k2
+        b0 = math.floor(u0)
+        b1 = math.floor(u1)
+        b2 = math.floor(u2)
+        _bspline(u0 - b0, order, v0, dv)
+        _bspline(u1 - b1, order, v1, dv)
+        _bspline(u2 - b2, order, v2, dv)
+        s0 = dipoles[p, 0]
+        s1 = dipoles[p, 1]
+        s2 = dipoles[p, 2]
+        for a in range(order):
+            g0 = (b0 - a) % k0
+            for b in range(order):
+                g1 = (b1 - b) % k1
+                w01 = v0[a] * v1[b]
+                for c in range(order):
+                    g2 = (b2 - c) % k2
+                    w = w01 * v2[c]
+                    out[0, g0, g1, g2] += w * s0
+                    out[1, g0, g1, g2] += w * s1
+                    out[2, g0, g1, g2] += w * s2
+
+
+@numba.njit(cache=True)
+def interpolate(frac, grid_shape, order, field, out):
+    """out (N, 3) <- the grid vector ``field`` (3, K0, K1, K2) interpolated at the particles (the transpose of
+    spread(): the same weights)."""
+    k0, k1, k2 = grid_shape[0], grid_shape[1], grid_shape[2]
+    v0 = np.empty(order)
+    v1 = np.empty(order)
+    v2 = np.empty(order)
+    dv = np.empty(order)
+    for p in range(frac.shape[0]):
+        u0 = frac[p, 0] * k0
+        u1 = frac[p, 1] * k1
+        u2 = frac[p, 2] * k2
+        b0 = math.floor(u0)
+        b1 = math.floor(u1)
+        b2 = math.floor(u2)
+        _bspline(u0 - b0, order, v0, dv)
+        _bspline(u1 - b1, order, v1, dv)
+        _bspline(u2 - b2, order, v2, dv)
+        e0 = 0.0
+        e1 = 0.0
+        e2 = 0.0
+        for a in range(order):
+            g0 = (b0 - a) % k0
+            for b in range(order):
+                g1 = (b1 - b) % k1
+                w01 = v0[a] * v1[b]
+                for c in range(order):
+                    g2 = (b2 - c) % k2
+                    w = w01 * v2[c]
+                    e0 += w * field[0, g0, g1, g2]
+                    e1 += w * field[1, g0, g1, g2]
+                    e2 += w * field[2, g0, g1, g2]
+        out[p, 0] = e0
+        out[p, 1] = e1
+        out[p, 2] = e2
+
+
+@numba.njit(cache=True)
+def interpolate_forces(frac, grid_shape, order, field, dipoles, inv_lattice, out):
+    """out (N, 3) <- (1/3) grad_x_a [S_a . E(x)] at x_a for the interpolated grid field E (the wave-space force
+    of paper Eq. 30, F_a = (1/6) dPhi/dx_a with Phi = S . T . S), through the B-spline derivatives:
+    du_alpha / dx_beta = K_alpha (L^-1)_{beta alpha}."""
+    k0, k1, k2 = grid_shape[0], grid_shape[1], grid_shape[2]
+    v0 = np.empty(order)
+    v1 = np.empty(order)
+    v2 = np.empty(order)
+    d0 = np.empty(order)
+    d1 = np.empty(order)
+    d2 = np.empty(order)
+    third = 1.0 / 3.0
+    for p in range(frac.shape[0]):
+        u0 = frac[p, 0] * k0
+        u1 = frac[p, 1] * k1
+        u2 = frac[p, 2] * k2
+        b0 = math.floor(u0)
+        b1 = math.floor(u1)
+        b2 = math.floor(u2)
+        _bspline(u0 - b0, order, v0, d0)
+        _bspline(u1 - b1, order, v1, d1)
+        _bspline(u2 - b2, order, v2, d2)
+        s0 = dipoles[p, 0]
+        s1 = dipoles[p, 1]
+        s2 = dipoles[p, 2]
+        gu0 = 0.0
+        gu1 = 0.0
+        gu2 = 0.0
+        for a in range(order):
+            g0 = (b0 - a) % k0
+            for b in range(order):
+                g1 = (b1 - b) % k1
+                for c in range(order):
+                    g2 = (b2 - c) % k2
+                    se = s0 * field[0, g0, g1, g2] + s1 * field[1, g0, g1, g2] + s2 * field[2, g0, g1, g2]
+                    gu0 += d0[a] * v1[b] * v2[c] * se
+                    gu1 += v0[a] * d1[b] * v2[c] * se
+                    gu2 += v0[a] * v1[b] * d2[c] * se
+        # M(u - g) with u = frac K: d/du of the weight M_P(frac(u) + j) is M_P'(frac(u) + j)
+        gu0 *= k0
+        gu1 *= k1
+        gu2 *= k2
+        for ax in range(3):
+            out[p, ax] = third * (inv_lattice[ax, 0] * gu0 + inv_lattice[ax, 1] * gu1 + inv_lattice[ax, 2] * gu2)
+
+
+@numba.njit(cache=True, inline="always")
+def _wave_vector(i0, i1, i2, grid_shape, reciprocal, kvec):
+    """kvec <- k = m . reciprocal for the rfft grid index (i0, i1, i2) (m_alpha in [-K/2, K/2), last axis >= 0)."""
+    m0 = i0 if 2 * i0 < grid_shape[0] else i0 - grid_shape[0]
+    m1 = i1 if 2 * i1 < grid_shape[1] else i1 - grid_shape[1]
+    m2 = i2
+    for ax in range(3):
+        kvec[ax] = m0 * reciprocal[0, ax] + m1 * reciprocal[1, ax] + m2 * reciprocal[2, ax]
+
+
+@numba.njit(cache=True)
+def influence_function(grid_shape, reciprocal, alpha, spline_moduli0, spline_moduli1, spline_moduli2):
+    """|B(m)|^2 exp(-k^2 / 4 alpha^2) / k^2 on the rfft grid (K0, K1, K2 // 2 + 1), zero at k = 0 and on the
+    Nyquist planes (Essmann et al. 1995, Eq. 4.7 with the dipolar k k kernel applied by the caller);
+    ``spline_moduli*`` are |b_alpha(m_alpha)|^2 per axis (Eq. 4.4)."""
+    k0, k1 = grid_shape[0], grid_shape[1]
+    k2h = grid_shape[2] // 2 + 1
+    out = np.zeros((k0, k1, k2h))
+    inv_4a2 = 1.0 / (4.0 * alpha * alpha)
+    kvec = np.empty(3)
+    for i0 in range(k0):
+        if 2 * i0 == k0:
+            continue
+        for i1 in range(k1):
+            if 2 * i1 == k1:
+                continue
+            for i2 in range(k2h):
+                if 2 * i2 == grid_shape[2] or (i0 == 0 and i1 == 0 and i2 == 0):
+                    continue
+                _wave_vector(i0, i1, i2, grid_shape, reciprocal, kvec)
+                ksq = kvec[0] * kvec[0] + kvec[1] * kvec[1] + kvec[2] * kvec[2]
+                out[i0, i1, i2] = (
+                    spline_moduli0[i0] * spline_moduli1[i1] * spline_moduli2[i2] * math.exp(-ksq * inv_4a2) / ksq
+                )
+    return out
+
+
+@numba.njit(cache=True)
+def apply_dipolar_kernel(transform, influence, grid_shape, reciprocal, scale):
+    """In place on the rfft of the spread dipoles, transform (3, K0, K1, K2 // 2 + 1): Q_hat -> scale *
+    influence * k (k . Q_hat), the wave-space field of the dipole density (-(4 pi / V) g k k . P)."""
+    kvec = np.empty(3)
+    for i0 in range(transform.shape[1]):
+        for i1 in range(transform.shape[2]):
+            for i2 in range(transform.shape[3]):
+                w = influence[i0, i1, i2]
+                if w == 0.0:
+                    transform[0, i0, i1, i2] = 0.0
+                    transform[1, i0, i1, i2] = 0.0
+                    transform[2, i0, i1, i2] = 0.0
+                    continue
+                _wave_vector(i0, i1, i2, grid_shape, reciprocal, kvec)
+                kq = (
+                    kvec[0] * transform[0, i0, i1, i2]
+                    + kvec[1] * transform[1, i0, i1, i2]
+                    + kvec[2] * transform[2, i0, i1, i2]
+                ) * (scale * w)
+                transform[0, i0, i1, i2] = kvec[0] * kq
+                transform[1, i0, i1, i2] = kvec[1] * kq
+                transform[2, i0, i1, i2] = kvec[2] * kq
+
+
+@numba.njit(cache=True)
+def wave_space_strain_derivative(transform, influence, grid_shape, reciprocal, alpha):
+    """sum over all k of [g |F|^2 (delta - 2 (1/k^2 + 1/(4 alpha^2)) k k) + 2 g k Re(conj(F) Q)] (3, 3), with
+    Q = ``transform`` (3, K0, K1, K2 // 2 + 1) the rfft of the spread dipoles, F = k . Q and g = ``influence``;
+    the rfft half grid counts twice except its planes m_2 = 0 and Nyquist (the same sum as
+    ersim.electro._ewald_kernels.reciprocal_structure, there over exact structure factors)."""
+    d_phi = np.zeros((3, 3))
+    inv_4a2 = 1.0 / (4.0 * alpha * alpha)
+    kvec = np.empty(3)
+    k2_full = grid_shape[2]
+    for i0 in range(transform.shape[1]):
+        for i1 in range(transform.shape[2]):
+            for i2 in range(transform.shape[3]):
+                g = influence[i0, i1, i2]
+                if g == 0.0:
+                    continue
+                if i2 == 0 or 2 * i2 == k2_full:
+                    g_w = g
+                else:
+                    g_w = 2.0 * g
+                _wave_vector(i0, i1, i2, grid_shape, reciprocal, kvec)
+                q0 = transform[0, i0, i1, i2]
+                q1 = transform[1, i0, i1, i2]
+                q2 = transform[2, i0, i1, i2]
+                f = kvec[0] * q0 + kvec[1] * q1 + kvec[2] * q2
+                f_re = f.real
+                f_im = f.imag
+                gf2 = g_w * (f_re * f_re + f_im * f_im)
+                ksq = kvec[0] * kvec[0] + kvec[1] * kvec[1] + kvec[2] * kvec[2]
+                radial = 2.0 * gf2 * (1.0 / ksq + inv_4a2)
+                re0 = f_re * q0.real + f_im * q0.imag
+                re1 = f_re * q1.real + f_im * q1.imag
+                re2 = f_re * q2.real + f_im * q2.imag
+                for a in range(3):
+                    d_phi[a, a] += gf2
+                    d_phi[a, 0] += -radial * kvec[a] * kvec[0] + 2.0 * g_w * kvec[a] * re0
+                    d_phi[a, 1] += -radial * kvec[a] * kvec[1] + 2.0 * g_w * kvec[a] * re1
+                    d_phi[a, 2] += -radial * kvec[a] * kvec[2] + 2.0 * g_w * kvec[a] * re2
+    return d_phi
