@@ -205,11 +205,12 @@ def near_field_kernel(i_idx, j_idx, r, dp_par, dp_perp, ddp_par, ddp_perp, field
     Per pair (r = x_j + n - x_i, s = |r|, d = r / s, c = d . e) each sphere gains
     Delta S = [dp_par d d + dp_perp (I - d d)] . e; the pair energy is w = -(dp_par c^2 + dp_perp (1 - c^2))
     [4 pi eps a^3 beta E^2]; the force on j is F = -(1/(3 beta)) dw/dr [12 pi eps a^2 (beta E)^2], on i -F;
-    the virial gains -r F. ``ddp_*`` are d(dp_*)/ds. Returns (delta_dipoles (n, 3), pair_forces (n, n, 3),
-    virial (3, 3)); the energy is -1/2 sum_a Delta S_a . e.
+    the virial gains -r F. ``ddp_*`` are d(dp_*)/ds. Returns (delta_dipoles (n, 3), pair_force (P, 3): the
+    force F on j of each pair (-F on i; zero net force for a particle and its own image), virial (3, 3));
+    the energy is -1/2 sum_a Delta S_a . e.
     """
     delta = np.zeros((n, 3))
-    pair_forces = np.zeros((n, n, 3))
+    pair_force = np.zeros((i_idx.shape[0], 3))
     virial = np.zeros((3, 3))
     dvec = np.empty(3)
     force = np.empty(3)
@@ -230,14 +231,11 @@ def near_field_kernel(i_idx, j_idx, r, dp_par, dp_perp, ddp_par, ddp_perp, field
         for k in range(3):
             dw_dr = radial * dvec[k] + angular * (field[k] - c * dvec[k])
             force[k] = -inv_3beta * dw_dr
-        if a != b:
-            for k in range(3):
-                pair_forces[b, a, k] += force[k]
-                pair_forces[a, b, k] -= force[k]
+            pair_force[p, k] = force[k]
         for i in range(3):
             for j in range(3):
                 virial[i, j] -= r[p, i] * force[j]
-    return delta, pair_forces, virial
+    return delta, pair_force, virial
 
 
 @numba.njit(cache=True)

@@ -18,6 +18,11 @@ cell); far-field forces are paper Eq. 30 with the many-body dipoles, near-field 
 of the pair energies w = -(Delta p_par c^2 + Delta p_perp (1 - c^2)) H, c = d . e. The virial is
 -sum over pairs and images of r F, for the periodic far field the Ewald strain derivative of W (reciprocal
 part included); its yx component gives eta_xF (physics.md).
+
+Two far-field engines give the same dipoles, energy, forces and virial: "dense" forms T (3N x 3N) by Ewald
+sums and factors M (ersim.electro.ewald, O(N^2) memory, O(N^3) time, accuracy 1e-9); "fast" applies T by
+smooth particle-mesh Ewald and solves M S = e by conjugate gradients (ersim.electro.mesh, O(N log N),
+to a requested tolerance). The near field is the same pairwise code for both.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ import scipy.linalg
 from ersim.geometry import validate_lattice, validate_positions
 
 from . import _ewald_kernels as _k
+from . import mesh
 from .ewald import (
     DEFAULT_ACCURACY,
     EwaldParameters,
@@ -51,27 +57,40 @@ NEAR_FIELD_TAPER_START = 10.0
 #: ... and switched off smoothly between NEAR_FIELD_TAPER_START and this distance [a].
 NEAR_FIELD_CUTOFF = 12.0
 
+#: method="auto" uses the mesh engine from this many particles on (periodic cells; measured crossover of
+#: benchmarks/bench_electro_mesh.py on the 2-core development machine, monolayer at area fraction 0.4).
+FAST_FROM_N = 400
+METHODS = ("auto", "dense", "fast")
+
 
 @dataclass(frozen=True)
 class ElectrostaticResult:
     """Output of evaluate(); all arrays are in the module's units.
 
     dipoles (N, 3); energy (float, the whole cell); forces (N, 3); pair_forces (N, N, 3): force on a due to
-    b and all of b's images, antisymmetric, rows summing to ``forces``; virial (3, 3) = -sum x F;
-    beta; field: the unit field direction; near_field: whether pair corrections were added;
-    ewald: the EwaldParameters used (None when unbounded); n_near_pairs: pairs inside the near-field cutoff.
+    b and all of b's images, antisymmetric, rows summing to ``forces`` (dense method; None for the fast
+    method, which never forms N^2 arrays: forces, energy and virial are what the dynamics and the rheology
+    use); virial (3, 3) = -sum x F; beta; field: the unit field direction; near_field: whether pair
+    corrections were added; ewald: the EwaldParameters used (None when unbounded or fast); n_near_pairs:
+    pairs inside the near-field cutoff; method: "dense" or "fast" (the engine used); mesh_params: the
+    MeshParameters of the fast method (else None); iterations, residual: conjugate-gradient iterations and
+    final relative residual of the fast method (0 for dense).
     """
 
     dipoles: np.ndarray
     energy: float
     forces: np.ndarray
-    pair_forces: np.ndarray
+    pair_forces: np.ndarray | None
     virial: np.ndarray
     beta: float
     field: np.ndarray
     near_field: bool
     ewald: EwaldParameters | None
     n_near_pairs: int
+    method: str = "dense"
+    mesh_params: mesh.MeshParameters | None = None
+    iterations: int = 0
+    residual: float = 0.0
 
 
 def _validated_field(field) -> np.ndarray:
@@ -128,6 +147,12 @@ def _pair_search(positions, lattice, cutoff):
     return _k.pairs_within_kernel(
         positions, lattice, np.linalg.inv(lattice), True, np.ascontiguousarray(shifts), norms, first > 0, cutoff
     )
+
+
+def _check_overlap(pairs):
+    """_raise_overlap for a PairList with a centre distance below 2a."""
+    if pairs.distance.size and pairs.distance.min() < 2.0:
+        _raise_overlap(pairs.i, pairs.j, pairs.distance)
 
 
 def _raise_overlap(i, j, distance):
@@ -187,6 +212,8 @@ def evaluate(
     allow_unpolarised: bool = False,
     ewald_accuracy: float = DEFAULT_ACCURACY,
     ewald_alpha: float | None = None,
+    method: str = "auto",
+    tolerance: float = mesh.DEFAULT_TOLERANCE,
 ) -> ElectrostaticResult:
     """Induced dipoles, energy, forces, pair forces and virial of N equal spheres (module docstring).
 
@@ -194,11 +221,16 @@ def evaluate(
     as in ersim.hydro.solve; eps_ratio: eps_p/eps > 0, != 1 (beta < 0 allowed); field: direction of the
     applied field (normalised here); near_field: add the exact two-sphere corrections.
     allow_unpolarised: for eps_ratio = 1 return zero dipoles/energy/forces/virial instead of raising;
-    ewald_accuracy: relative accuracy of the Ewald sums; ewald_alpha: fix the splitting parameter [1/a].
+    ewald_accuracy: relative accuracy of the Ewald sums; ewald_alpha: fix the splitting parameter [1/a]
+    (dense method). method: "dense", "fast" (mesh engine, periodic lattices only) or "auto" (fast for a
+    lattice with N >= FAST_FROM_N, else dense); tolerance: relative accuracy of the fast method's dipoles,
+    energy, forces and virial, in (1e-12, 1e-2) (ersim.electro.mesh.ERROR_SCALE).
     Returns an ElectrostaticResult. Raises ValueError naming the problem for bad input (eps_ratio not a
-    finite number > 0, or 1 without allow_unpolarised; zero or non-finite field), overlapping spheres
-    (images included) or a singular lattice; with near-field pairs present, eps_ratio must lie in the range
-    of the exact two-sphere table (ersim.electro.two_sphere.EPS_RATIO_MIN .. EPS_RATIO_MAX).
+    finite number > 0, or 1 without allow_unpolarised; zero or non-finite field; unknown method, tolerance
+    out of range, fast without a lattice), overlapping spheres (images included), a singular lattice or a
+    non-converging conjugate-gradient solve (naming its iterations and residual); with near-field pairs
+    present, eps_ratio must lie in the range of the exact two-sphere table
+    (ersim.electro.two_sphere.EPS_RATIO_MIN .. EPS_RATIO_MAX).
     """
     return _evaluate(
         positions,
@@ -210,6 +242,8 @@ def evaluate(
         ewald_accuracy=ewald_accuracy,
         ewald_alpha=ewald_alpha,
         correction=pair_dipole_correction,
+        method=method,
+        tolerance=tolerance,
     )
 
 
@@ -225,6 +259,8 @@ def _evaluate(
     ewald_alpha,
     correction,
     taper=(NEAR_FIELD_TAPER_START, NEAR_FIELD_CUTOFF),
+    method="dense",
+    tolerance=mesh.DEFAULT_TOLERANCE,
 ) -> ElectrostaticResult:
     """evaluate() with the pair-correction function ``correction(s, eps_ratio) -> (dp_par, dp_perp, d/ds ...)``.
 
@@ -235,6 +271,13 @@ def _evaluate(
     lattice = validate_lattice(lattice)
     unit_field = _validated_field(field)
     n = positions.shape[0]
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(map(repr, METHODS))}, got {method!r}")
+    tolerance = mesh.validate_tolerance(tolerance)
+    if method == "fast" and lattice is None:
+        raise ValueError("method='fast' (particle-mesh Ewald) needs a periodic lattice; use 'dense' or 'auto'")
+    if method == "auto":
+        method = "fast" if lattice is not None and n >= FAST_FROM_N else "dense"
     if _is_unit_ratio(eps_ratio):
         if not allow_unpolarised:
             raise ValueError(
@@ -242,8 +285,9 @@ def _evaluate(
                 "polarised and feel no electrostatic force; pass allow_unpolarised=True to get zeros"
             )
         zero = np.zeros((n, 3))
+        pair_zero = np.zeros((n, n, 3)) if method == "dense" else None
         return ElectrostaticResult(
-            zero, 0.0, zero.copy(), np.zeros((n, n, 3)), np.zeros((3, 3)), 0.0, unit_field, bool(near_field), None, 0
+            zero, 0.0, zero.copy(), pair_zero, np.zeros((3, 3)), 0.0, unit_field, bool(near_field), None, 0, method
         )
     beta = beta_from_eps_ratio(eps_ratio)
     eps_ratio = float(eps_ratio)
@@ -251,28 +295,42 @@ def _evaluate(
     if not (2.0 <= taper_start < cutoff):
         raise ValueError(f"near-field taper must satisfy 2 <= start < cutoff, got {taper}")
 
-    pair_i, pair_j, pair_r = _pair_search(positions, lattice, cutoff if near_field else 2.0)
-    pair_s = np.sqrt(np.einsum("ij,ij->i", pair_r, pair_r))
-    if pair_s.size and pair_s.min() < 2.0:
-        _raise_overlap(pair_i, pair_j, pair_s)
-
+    search_cutoff = cutoff if near_field else 2.0
     params = None
-    if lattice is not None:
-        params = ewald_parameters(lattice, n, ewald_accuracy, ewald_alpha)
-    workspace = _workspace(positions, _lattice_sums(lattice, params))
-    matrix = _propagator(workspace)
-    matrix *= -beta
-    matrix[np.diag_indices(3 * n)] += 1.0
-    rhs = np.tile(unit_field, n)
-    dipoles = _solve_symmetric(matrix, rhs).reshape(n, 3)
-    pair_forces, virial = _far_field_forces(workspace, dipoles)
+    if method == "dense":
+        pair_i, pair_j, pair_r = _pair_search(positions, lattice, search_cutoff)
+        pair_s = np.sqrt(np.einsum("ij,ij->i", pair_r, pair_r))
+        if pair_s.size and pair_s.min() < 2.0:
+            _raise_overlap(pair_i, pair_j, pair_s)
+        if lattice is not None:
+            params = ewald_parameters(lattice, n, ewald_accuracy, ewald_alpha)
+        workspace = _workspace(positions, _lattice_sums(lattice, params))
+        matrix = _propagator(workspace)
+        matrix *= -beta
+        matrix[np.diag_indices(3 * n)] += 1.0
+        rhs = np.tile(unit_field, n)
+        dipoles = _solve_symmetric(matrix, rhs).reshape(n, 3)
+        pair_forces, virial = _far_field_forces(workspace, dipoles)
+        forces, far = None, None
+    else:
+        far = mesh.far_field(
+            positions, lattice, beta, unit_field, tolerance, pair_cutoff=search_cutoff, check_pairs=_check_overlap
+        )
+        near = far.pairs.distance < search_cutoff
+        pair_i, pair_j, pair_r, pair_s = (
+            far.pairs.i[near],
+            far.pairs.j[near],
+            far.pairs.r[near],
+            far.pairs.distance[near],
+        )
+        dipoles, forces, virial, pair_forces = far.dipoles, far.forces, far.virial, None
 
     n_near = 0
     if near_field and pair_s.size:  # the search above found exactly the pairs inside the cutoff
         n_near = int(pair_s.size)
         dp_par, dp_perp, ddp_par, ddp_perp = (np.asarray(x, dtype=np.float64) for x in correction(pair_s, eps_ratio))
         h, dh = _switch(pair_s, taper_start, cutoff)
-        delta, nf_pair_forces, nf_virial = _k.near_field_kernel(
+        delta, nf_pair_force, nf_virial = _k.near_field_kernel(
             pair_i,
             pair_j,
             pair_r,
@@ -285,10 +343,17 @@ def _evaluate(
             n,
         )
         dipoles = dipoles + delta
-        pair_forces += nf_pair_forces
-        virial += nf_virial
+        if pair_forces is not None:
+            distinct = pair_i != pair_j
+            np.add.at(pair_forces, (pair_j[distinct], pair_i[distinct]), nf_pair_force[distinct])
+            np.add.at(pair_forces, (pair_i[distinct], pair_j[distinct]), -nf_pair_force[distinct])
+        else:
+            np.add.at(forces, pair_j, nf_pair_force)
+            np.add.at(forces, pair_i, -nf_pair_force)
+        virial = virial + nf_virial
     energy = -0.5 * float(np.sum(dipoles @ unit_field))
-    forces = pair_forces.sum(axis=1)
+    if pair_forces is not None:
+        forces = pair_forces.sum(axis=1)
     return ElectrostaticResult(
         dipoles=dipoles,
         energy=energy,
@@ -300,4 +365,8 @@ def _evaluate(
         near_field=bool(near_field),
         ewald=params,
         n_near_pairs=n_near,
+        method=method,
+        mesh_params=None if far is None else far.params,
+        iterations=0 if far is None else far.solve.iterations,
+        residual=0.0 if far is None else far.solve.residual,
     )

@@ -31,7 +31,7 @@ import scipy.fft
 from ersim.geometry import PairList, cell_volume, perpendicular_widths, reciprocal_lattice
 
 from . import _mesh_kernels as _mk
-from .ewald import _cutoff_factors
+from .ewald import _cutoff_factors, dipole_propagator
 
 #: Default relative tolerance of the fast path (operator, dipoles, energy, forces, virial).
 DEFAULT_TOLERANCE = 1e-4
@@ -229,7 +229,7 @@ ERROR_SCALE = 0.02
 # Real-space truncation: with alpha r_cut = xi(delta) (ersim.electro.ewald) the rms error is below
 # 0.2 delta alpha^3 (same measurements).
 _REAL_SPACE_ERROR = 0.2
-_VIRIAL_TAIL_ERROR = 5e-5
+_VIRIAL_TAIL_ERROR = 1e-3
 
 # Operation-count weights [s] (measured on this machine, only their ratios matter): FFT per M log2 M grid
 # points (6 transforms per operator action), spreading or interpolation per particle per P^3 weights and
@@ -272,7 +272,8 @@ def _parameters_for(lattice, n, tolerance, alpha, order, layer_axis) -> tuple[fl
     grid = grid_for_spacing(lattice, spacing, order)
     xi, _ = _cutoff_factors(min(1e-2, budget / _REAL_SPACE_ERROR))
     # the virial sums r F over the neglected pairs, whose isotropic part does not cancel: relative error
-    # about _VIRIAL_TAIL_ERROR Q^1.3 with Q = exp(-xi^2) xi^5 (neighbours within r_cut) (same measurements)
+    # below _VIRIAL_TAIL_ERROR Q^1.3 with Q = exp(-xi^2) xi^5 (neighbours within r_cut) (same measurements:
+    # 5e-5 in the monolayers, whose virial per particle is 5 times that of the random 3-D cell, which needs 1e-3)
     q_max = (0.25 * tolerance / _VIRIAL_TAIL_ERROR) ** (1.0 / 1.3)
     lo, hi = xi, 20.0
     for _ in range(60):
@@ -430,14 +431,12 @@ def far_field(
     preconditioner is the inverse of the diagonal block I - beta T_aa, T_aa the exact Ewald self-image block
     (the same for every particle), from ersim.electro.ewald.
     """
-    from .ewald import dipole_propagator
-
     if params is None:
         params = mesh_parameters(positions, lattice, tolerance, alpha)
     operator = DipoleMeshOperator(positions, lattice, params, pair_cutoff)
     if check_pairs is not None:
         check_pairs(operator.pairs)
-    self_block = _self_block(np.ascontiguousarray(lattice).tobytes(), dipole_propagator)
+    self_block = _self_block(np.ascontiguousarray(lattice).tobytes())
     preconditioner = np.linalg.inv(np.eye(3) - beta * self_block)
     rhs = np.tile(unit_field, (positions.shape[0], 1))
     dipoles, report = conjugate_gradient(
@@ -452,7 +451,7 @@ def far_field(
 
 
 @functools.lru_cache(maxsize=8)
-def _self_block(lattice_key: bytes, dipole_propagator) -> np.ndarray:
+def _self_block(lattice_key: bytes) -> np.ndarray:
     """The (3, 3) Ewald block T_aa of a particle with its own images (independent of its position)."""
     lattice = np.frombuffer(lattice_key).reshape(3, 3)
     return dipole_propagator(np.zeros((1, 3)), lattice)
