@@ -57,9 +57,10 @@ NEAR_FIELD_TAPER_START = 10.0
 #: ... and switched off smoothly between NEAR_FIELD_TAPER_START and this distance [a].
 NEAR_FIELD_CUTOFF = 12.0
 
-#: method="auto" uses the mesh engine from this many particles on (periodic cells; measured crossover of
-#: benchmarks/bench_electro_mesh.py on the 2-core development machine, monolayer at area fraction 0.4).
-FAST_FROM_N = 400
+#: method="auto" uses the mesh engine from this many particles on (periodic cells). Measured with
+#: benchmarks/bench_electro_mesh.py (monolayer, area fraction 0.4, 2-core machine under load): dense faster
+#: up to N = 25, even at 36, fast 1.5x faster at 49 and 2x at 100; 64 leaves a margin for the noise.
+FAST_FROM_N = 64
 METHODS = ("auto", "dense", "fast")
 
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,10 +52,10 @@ class MeshParameters:
     tolerance: float
 
 
-def validate_tolerance(tolerance) -> float:
+def validate_tolerance(tolerance: object) -> float:
     """``tolerance`` as a float in TOLERANCE_RANGE, else ValueError."""
     try:
-        value = float(tolerance)
+        value = float(tolerance)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         raise ValueError(f"tolerance must be a number in {TOLERANCE_RANGE}, got {tolerance!r}") from None
     lo, hi = TOLERANCE_RANGE
@@ -138,7 +139,9 @@ class DipoleMeshOperator:
     than this, for the caller's near field and overlap check, from the same cell lists.
     """
 
-    def __init__(self, positions: np.ndarray, lattice: np.ndarray, params: MeshParameters, pair_cutoff: float = 0.0):
+    def __init__(
+        self, positions: np.ndarray, lattice: np.ndarray, params: MeshParameters, pair_cutoff: float = 0.0
+    ) -> None:
         self.params = params
         self.n = positions.shape[0]
         self.lattice = np.ascontiguousarray(lattice, dtype=np.float64)
@@ -206,12 +209,6 @@ class DipoleMeshOperator:
         return forces, np.ascontiguousarray(virial)
 
 
-def explicit_parameters(lattice, alpha: float, tolerance: float, spacing: float, order: int) -> MeshParameters:
-    """MeshParameters with r_cut = xi(tolerance) / alpha and the grid of ``spacing`` [a] (tests, calibration)."""
-    xi, _ = _cutoff_factors(float(tolerance))
-    return MeshParameters(float(alpha), xi / alpha, grid_for_spacing(lattice, spacing, order), int(order), tolerance)
-
-
 # Calibration of the wave-space error (measured here against the dense Ewald propagator at 1e-9: random
 # monolayers at area fraction 0.4, strains 0.3 and 0.7, and two random 3-D cells, alpha = 0.2 .. 0.45): the
 # rms error per particle of T . p is at most alpha^3 eps_P(alpha h) rms|p|, and that of the forces of
@@ -265,7 +262,9 @@ def _neighbour_count(lattice: np.ndarray, n: int, layer_axis: int, radius: np.nd
     return count
 
 
-def _parameters_for(lattice, n, tolerance, alpha, order, layer_axis) -> tuple[float, MeshParameters]:
+def _parameters_for(
+    lattice: np.ndarray, n: int, tolerance: float, alpha: float, order: int, layer_axis: int
+) -> tuple[float, MeshParameters]:
     """(cost, MeshParameters) for a given alpha and order (module docstring, ERROR_SCALE)."""
     budget = 0.5 * ERROR_SCALE * tolerance / alpha**3
     spacing = _mesh_spacing(order, budget) / alpha
@@ -292,15 +291,19 @@ def _parameters_for(lattice, n, tolerance, alpha, order, layer_axis) -> tuple[fl
 
 
 @functools.lru_cache(maxsize=256)
-def _choose_parameters(lattice_key: bytes, n: int, tolerance: float, layer_axis: int, alpha) -> MeshParameters:
+def _choose_parameters(
+    lattice_key: bytes, n: int, tolerance: float, layer_axis: int, alpha: float | None
+) -> MeshParameters:
+    """mesh_parameters for a (rounded) lattice: the cheapest alpha and order of the cost model."""
     lattice = np.frombuffer(lattice_key).reshape(3, 3)
     alphas = [alpha] if alpha is not None else np.geomspace(0.05, 1.5, 40)
-    best = None
+    best: tuple[float, MeshParameters] | None = None
     for candidate in alphas:
         for order in (4, 6, 8):
             cost, params = _parameters_for(lattice, n, tolerance, float(candidate), order, layer_axis)
             if best is None or cost < best[0]:
                 best = (cost, params)
+    assert best is not None
     return best[1]
 
 
@@ -313,7 +316,7 @@ def layer_axis(positions: np.ndarray, lattice: np.ndarray) -> int:
 
 
 def mesh_parameters(
-    positions, lattice, tolerance: float = DEFAULT_TOLERANCE, alpha: float | None = None
+    positions: np.ndarray, lattice: np.ndarray, tolerance: float = DEFAULT_TOLERANCE, alpha: float | None = None
 ) -> MeshParameters:
     """SPME parameters for relative ``tolerance`` (ERROR_SCALE), the cheapest by the operation-count model.
 
@@ -354,7 +357,13 @@ class SolveReport:
     residual: float
 
 
-def conjugate_gradient(apply_matrix, rhs: np.ndarray, preconditioner: np.ndarray, rtol: float, max_iterations: int):
+def conjugate_gradient(
+    apply_matrix: Callable[[np.ndarray], np.ndarray],
+    rhs: np.ndarray,
+    preconditioner: np.ndarray,
+    rtol: float,
+    max_iterations: int,
+) -> tuple[np.ndarray, SolveReport]:
     """Preconditioned conjugate gradients for the symmetric positive definite operator ``apply_matrix``.
 
     ``rhs`` (N, 3); ``preconditioner`` (3, 3): applied to every particle's block (the inverse of the diagonal
@@ -421,7 +430,7 @@ def far_field(
     alpha: float | None = None,
     pair_cutoff: float = 0.0,
     params: MeshParameters | None = None,
-    check_pairs=None,
+    check_pairs: Callable[[PairList], None] | None = None,
 ) -> FarField:
     """Far-field induced dipoles of M S = e (M = I - beta T, paper Eq. 26) by preconditioned conjugate
     gradients on the mesh operator, then their forces and virial (units of ersim.electro.evaluate).

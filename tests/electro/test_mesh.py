@@ -218,7 +218,7 @@ def test_auto_switches_at_the_crossover(monkeypatch):
     """auto: dense below FAST_FROM_N or without a lattice (pair forces present), fast from it on."""
     evaluate_module = __import__("ersim.electro.evaluate", fromlist=["FAST_FROM_N"])
     positions, lattice = _monolayer(25, 0.3)
-    assert evaluate_module.FAST_FROM_N >= 100
+    assert evaluate_module.FAST_FROM_N > 25
     small = evaluate(positions, lattice, 4.0)
     assert small.method == "dense" and small.pair_forces.shape == (25, 25, 3) and small.mesh_params is None
     assert evaluate(positions, None, 4.0).method == "dense"
