@@ -17,6 +17,13 @@ transformed back and interpolated with the same splines, so the operator is exac
 Forces at fixed dipoles, F_a = (1/6) dPhi/dx_a with Phi = S . T . S (paper Eq. 30), are the real-space pair
 terms plus (1/3) grad [S_a . E_mesh(x)] through the spline derivatives; the wave-space virial is the strain
 derivative of the mesh energy at fixed fractional coordinates (ersim.electro.ewald module docstring).
+
+Parameters for a relative tolerance delta (mesh_parameters): the operator error per unit dipole is held
+below ERROR_SCALE delta, half for the mesh (grid spacing and order P from the calibrated B-spline error
+eps_P(alpha h)) and half for the real-space truncation (alpha r_cut = xi as in the dense path, lengthened
+until the neglected pairs' virial is below delta / 4); alpha and P minimise an operation-count model. The
+solve stops at a relative residual of 0.1 delta. Measured against the dense path (tests/electro/test_mesh.py):
+dipoles, energy, forces and virial within delta for delta = 1e-4 and 1e-7.
 """
 
 from __future__ import annotations

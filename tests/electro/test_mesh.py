@@ -201,17 +201,37 @@ def test_cell_replicated_in_plane():
     assert _rel(replicated.virial / 4, base.virial) < 1e-4
 
 
+def _near_contact_chains(seed=4):
+    """162 spheres in chains of 2 to 8 along the field (y) at gaps 1e-6 a (131 such pairs), ten columns 4.5 a
+    apart with random offsets, chains 0.3 to 1.5 a apart; sheared cell at strain 0.3."""
+    rng = np.random.default_rng(seed)
+    lattice = sheared_lattice(45.0, 44.0, 16.0, strain=0.3)
+    step = 2.0 * (1.0 + 5e-7)
+    positions = []
+    for column in range(10):
+        x, y = 4.5 * column + rng.uniform(0.0, 0.4), rng.uniform(0.0, 3.0)
+        while True:
+            length = int(rng.integers(2, 9))
+            if y + step * length > 41.5:
+                break
+            positions += [[x, y + step * k, 0.0] for k in range(length)]
+            y += step * length + rng.uniform(0.3, 1.5)
+    return np.array(positions), lattice
+
+
 def test_iterations_bounded_for_near_contact_chains():
-    """Chains along the field at gaps 1e-6 a, spanning the cell, eps_p/eps = 40 (beta = 0.93): conjugate
-    gradients converge in a bounded number of iterations, and the answers match the dense path."""
-    lattice = sheared_lattice(40.0, 40.0 * (1.0 + 0.5e-6), 16.0, strain=0.0)
-    column = np.arange(20) * 2.0 * (1.0 + 0.5e-6)
-    positions = np.vstack([np.c_[np.full(20, x), column, np.zeros(20)] for x in (0.0, 2.1, 13.0, 27.0)])
-    dense = evaluate(positions, lattice, 40.0, method="dense")
-    for tolerance in (1e-4, 1e-7):
-        fast = evaluate(positions, lattice, 40.0, method="fast", tolerance=tolerance)
-        _compare(fast, dense, tolerance)
-        assert fast.iterations <= 30
+    """Chains along the field with gaps 1e-6 a (the contact floor), eps_p/eps = 40 (beta = 0.93) and 0.25:
+    conjugate gradients converge in a bounded number of iterations (measured 9 and 14 at 1e-4 and 1e-7 for
+    eps_p/eps = 40), and the answers match the dense path."""
+    positions, lattice = _near_contact_chains()
+    assert positions.shape == (162, 3)
+    assert np.count_nonzero(pairs_within(positions, lattice, 2.0 + 1.1e-6).distance > 2.0) == 131
+    for eps_ratio in (40.0, 0.25):
+        dense = evaluate(positions, lattice, eps_ratio, method="dense")
+        for tolerance in (1e-4, 1e-7):
+            fast = evaluate(positions, lattice, eps_ratio, method="fast", tolerance=tolerance)
+            _compare(fast, dense, tolerance)
+            assert fast.iterations <= 20
 
 
 def test_auto_switches_at_the_crossover(monkeypatch):
