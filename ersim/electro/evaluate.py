@@ -314,16 +314,12 @@ def _evaluate(
         pair_forces, virial = _far_field_forces(workspace, dipoles)
         forces, far = None, None
     else:
-        far = mesh.far_field(
-            positions, lattice, beta, unit_field, tolerance, pair_cutoff=search_cutoff, check_pairs=_check_overlap
-        )
-        near = far.pairs.distance < search_cutoff
-        pair_i, pair_j, pair_r, pair_s = (
-            far.pairs.i[near],
-            far.pairs.j[near],
-            far.pairs.r[near],
-            far.pairs.distance[near],
-        )
+        mesh_params = mesh.mesh_parameters(positions, lattice, tolerance)
+        pairs = mesh.pairs_within_cells(positions, lattice, max(search_cutoff, mesh_params.r_cut))
+        _check_overlap(pairs)
+        near = pairs.distance < search_cutoff
+        pair_i, pair_j, pair_r, pair_s = pairs.i[near], pairs.j[near], pairs.r[near], pairs.distance[near]
+        far = mesh.far_field(positions, lattice, beta, unit_field, mesh_params, pairs)
         dipoles, forces, virial, pair_forces = far.dipoles, far.forces, far.virial, None
 
     n_near = 0

@@ -39,7 +39,7 @@ import scipy.fft
 from ersim.geometry import PairList, cell_volume, perpendicular_widths, reciprocal_lattice
 
 from . import _mesh_kernels as _mk
-from .ewald import _cutoff_factors, dipole_propagator
+from .ewald import _cutoff_factors
 
 #: Default relative tolerance of the fast path (operator, dipoles, energy, forces, virial).
 DEFAULT_TOLERANCE = 1e-4
@@ -142,12 +142,12 @@ class DipoleMeshOperator:
     """The Ewald-summed propagator T of one configuration as an operator (module docstring).
 
     ``positions`` (N, 3) [a] and ``lattice`` (3, 3) rows [a], validated by the caller; ``params``
-    MeshParameters. ``pair_cutoff`` [a]: the pair search also returns (in ``pairs``) every pair-image closer
-    than this, for the caller's near field and overlap check, from the same cell lists.
+    MeshParameters; ``pairs``: the caller's PairList of every pair-image within at least ``params.r_cut``
+    (None: searched here).
     """
 
     def __init__(
-        self, positions: np.ndarray, lattice: np.ndarray, params: MeshParameters, pair_cutoff: float = 0.0
+        self, positions: np.ndarray, lattice: np.ndarray, params: MeshParameters, pairs: PairList | None = None
     ) -> None:
         self.params = params
         self.n = positions.shape[0]
@@ -155,11 +155,12 @@ class DipoleMeshOperator:
         self._grid = np.asarray(params.grid, dtype=np.int64)
         self._setup = _mesh_setup(self.lattice.tobytes(), float(params.alpha), tuple(params.grid), int(params.order))
         self._frac = _wrapped_fractional(positions, self.lattice)
-        self.pairs = pairs_within_cells(positions, self.lattice, max(params.r_cut, pair_cutoff))
-        real = self.pairs.distance < params.r_cut
-        self._real_i = np.ascontiguousarray(self.pairs.i[real])
-        self._real_j = np.ascontiguousarray(self.pairs.j[real])
-        self._real_r = np.ascontiguousarray(self.pairs.r[real])
+        if pairs is None:
+            pairs = pairs_within_cells(positions, self.lattice, params.r_cut)
+        real = pairs.distance < params.r_cut
+        self._real_i = np.ascontiguousarray(pairs.i[real])
+        self._real_j = np.ascontiguousarray(pairs.j[real])
+        self._real_r = np.ascontiguousarray(pairs.r[real])
         self._tensors = _mk.real_space_pair_tensors(self._real_r, float(params.alpha), float(params.r_cut))
         self._buffer = np.empty((3, *params.grid))
         self.n_real_pairs = int(self._real_i.size)
@@ -365,17 +366,12 @@ class SolveReport:
 
 
 def conjugate_gradient(
-    apply_matrix: Callable[[np.ndarray], np.ndarray],
-    rhs: np.ndarray,
-    preconditioner: np.ndarray,
-    rtol: float,
-    max_iterations: int,
+    apply_matrix: Callable[[np.ndarray], np.ndarray], rhs: np.ndarray, rtol: float, max_iterations: int
 ) -> tuple[np.ndarray, SolveReport]:
-    """Preconditioned conjugate gradients for the symmetric positive definite operator ``apply_matrix``.
+    """Conjugate gradients for the symmetric positive definite operator ``apply_matrix`` on (N, 3) arrays.
 
-    ``rhs`` (N, 3); ``preconditioner`` (3, 3): applied to every particle's block (the inverse of the diagonal
-    block of M). Returns (x (N, 3), SolveReport). Raises ValueError naming the iteration count and residual
-    when |r| / |rhs| does not reach ``rtol`` within ``max_iterations``, or when M shows non-positive
+    Returns (x, SolveReport) with |rhs - M x| / |rhs| <= ``rtol``. Raises ValueError naming the iteration
+    count and residual when that is not reached within ``max_iterations``, or when M shows non-positive
     curvature (not positive definite).
     """
     rhs_norm = float(np.linalg.norm(rhs))
@@ -383,9 +379,8 @@ def conjugate_gradient(
     if rhs_norm == 0.0:
         return x, SolveReport(0, 0.0)
     residual = rhs.copy()
-    z = residual @ preconditioner.T
-    direction = z.copy()
-    rz = float(np.vdot(residual, z))
+    direction = residual.copy()
+    rr = float(np.vdot(residual, residual))
     relative = 1.0
     for iteration in range(1, max_iterations + 1):
         m_direction = apply_matrix(direction)
@@ -395,16 +390,15 @@ def conjugate_gradient(
                 f"conjugate gradients broke down at iteration {iteration} (relative residual {relative:.3g}): "
                 "the dipole potential matrix is not positive definite for this configuration; use method='dense'"
             )
-        step = rz / curvature
+        step = rr / curvature
         x += step * direction
         residual -= step * m_direction
-        relative = float(np.linalg.norm(residual)) / rhs_norm
+        rr_next = float(np.vdot(residual, residual))
+        relative = math.sqrt(rr_next) / rhs_norm
         if relative <= rtol:
             return x, SolveReport(iteration, relative)
-        z = residual @ preconditioner.T
-        rz_next = float(np.vdot(residual, z))
-        direction = z + (rz_next / rz) * direction
-        rz = rz_next
+        direction = residual + (rr_next / rr) * direction
+        rr = rr_next
     raise ValueError(
         f"conjugate gradients did not converge in {max_iterations} iterations (relative residual {relative:.3g}, "
         f"requested {rtol:.3g})"
@@ -417,13 +411,12 @@ CG_TOLERANCE_FACTOR = 0.1
 
 @dataclass(frozen=True)
 class FarField:
-    """Far-field dipoles S = M^-1 e (N, 3), their forces (N, 3) and virial (3, 3) from the mesh operator,
-    the ``pairs`` found by its cell lists (within max(r_cut, pair_cutoff)), ``params`` and the ``solve``."""
+    """Far-field dipoles S = M^-1 e (N, 3), their forces (N, 3) and virial (3, 3) from the mesh operator with
+    ``params``, and the ``solve``."""
 
     dipoles: np.ndarray
     forces: np.ndarray
     virial: np.ndarray
-    pairs: PairList
     params: MeshParameters
     solve: SolveReport
 
@@ -433,41 +426,24 @@ def far_field(
     lattice: np.ndarray,
     beta: float,
     unit_field: np.ndarray,
-    tolerance: float = DEFAULT_TOLERANCE,
-    alpha: float | None = None,
-    pair_cutoff: float = 0.0,
-    params: MeshParameters | None = None,
-    check_pairs: Callable[[PairList], None] | None = None,
+    params: MeshParameters,
+    pairs: PairList | None = None,
 ) -> FarField:
-    """Far-field induced dipoles of M S = e (M = I - beta T, paper Eq. 26) by preconditioned conjugate
+    """Far-field induced dipoles of M S = e (M = I - beta T, paper Eq. 26) by conjugate
     gradients on the mesh operator, then their forces and virial (units of ersim.electro.evaluate).
 
-    ``positions``, ``lattice`` validated; ``params`` overrides mesh_parameters(tolerance, alpha).
-    ``check_pairs(pairs)`` runs on the pair list before the solve (the caller's overlap check). The
-    preconditioner is the inverse of the diagonal block I - beta T_aa, T_aa the exact Ewald self-image block
-    (the same for every particle), from ersim.electro.ewald.
+    ``positions``, ``lattice`` validated; ``params`` from mesh_parameters; ``pairs`` as in
+    DipoleMeshOperator. Unpreconditioned: the diagonal blocks of M are I - beta T_aa with T_aa (a sphere's
+    own images) of order 1e-3 in these cells, so block Jacobi would be the identity; the spectrum of M for
+    non-overlapping spheres is bounded, and 5 to 14 iterations reach 1e-8 (tests: near-contact chains).
     """
-    if params is None:
-        params = mesh_parameters(positions, lattice, tolerance, alpha)
-    operator = DipoleMeshOperator(positions, lattice, params, pair_cutoff)
-    if check_pairs is not None:
-        check_pairs(operator.pairs)
-    self_block = _self_block(np.ascontiguousarray(lattice).tobytes())
-    preconditioner = np.linalg.inv(np.eye(3) - beta * self_block)
+    operator = DipoleMeshOperator(positions, lattice, params, pairs)
     rhs = np.tile(unit_field, (positions.shape[0], 1))
     dipoles, report = conjugate_gradient(
         lambda p: p - beta * operator.apply(p),
         rhs,
-        preconditioner,
         CG_TOLERANCE_FACTOR * params.tolerance,
         MAX_ITERATIONS,
     )
     forces, virial = operator.forces_and_virial(dipoles)
-    return FarField(dipoles, forces, virial, operator.pairs, params, report)
-
-
-@functools.lru_cache(maxsize=8)
-def _self_block(lattice_key: bytes) -> np.ndarray:
-    """The (3, 3) Ewald block T_aa of a particle with its own images (independent of its position)."""
-    lattice = np.frombuffer(lattice_key).reshape(3, 3)
-    return dipole_propagator(np.zeros((1, 3)), lattice)
+    return FarField(dipoles, forces, virial, params, report)
