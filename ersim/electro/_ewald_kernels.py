@@ -239,6 +239,18 @@ def near_field_kernel(i_idx, j_idx, r, dp_par, dp_perp, ddp_par, ddp_perp, field
 
 
 @numba.njit(cache=True)
+def scatter_pair_forces(i_idx, j_idx, pair_force, pair_forces):
+    """pair_forces[j, i] += F and pair_forces[i, j] -= F for each pair (i != j) with force F on j (P, 3)."""
+    for p in range(i_idx.shape[0]):
+        a = i_idx[p]
+        b = j_idx[p]
+        if a != b:
+            for k in range(3):
+                pair_forces[b, a, k] += pair_force[p, k]
+                pair_forces[a, b, k] -= pair_force[p, k]
+
+
+@numba.njit(cache=True)
 def reciprocal_tensor(cos_phase, sin_phase, k_products, prefactor, out):
     """Subtract the reciprocal-space propagator from the (3N, 3N) array ``out``.
 

@@ -222,6 +222,9 @@ def spread(frac, grid_shape, order, dipoles, out):
     v1 = np.empty(order)
     v2 = np.empty(order)
     dv = np.empty(order)
+    i0 = np.empty(order, dtype=np.int64)
+    i1 = np.empty(order, dtype=np.int64)
+    i2 = np.empty(order, dtype=np.int64)
     for p in range(frac.shape[0]):
         u0 = frac[p, 0] * k0
         u1 = frac[p, 1] * k1
@@ -235,13 +238,17 @@ def spread(frac, grid_shape, order, dipoles, out):
         s0 = dipoles[p, 0]
         s1 = dipoles[p, 1]
         s2 = dipoles[p, 2]
+        for j in range(order):
+            i0[j] = (b0 - j) % k0
+            i1[j] = (b1 - j) % k1
+            i2[j] = (b2 - j) % k2
         for a in range(order):
-            g0 = (b0 - a) % k0
+            g0 = i0[a]
             for b in range(order):
-                g1 = (b1 - b) % k1
+                g1 = i1[b]
                 w01 = v0[a] * v1[b]
                 for c in range(order):
-                    g2 = (b2 - c) % k2
+                    g2 = i2[c]
                     w = w01 * v2[c]
                     out[0, g0, g1, g2] += w * s0
                     out[1, g0, g1, g2] += w * s1
@@ -257,6 +264,9 @@ def interpolate(frac, grid_shape, order, field, out):
     v1 = np.empty(order)
     v2 = np.empty(order)
     dv = np.empty(order)
+    i0 = np.empty(order, dtype=np.int64)
+    i1 = np.empty(order, dtype=np.int64)
+    i2 = np.empty(order, dtype=np.int64)
     for p in range(frac.shape[0]):
         u0 = frac[p, 0] * k0
         u1 = frac[p, 1] * k1
@@ -270,13 +280,17 @@ def interpolate(frac, grid_shape, order, field, out):
         e0 = 0.0
         e1 = 0.0
         e2 = 0.0
+        for j in range(order):
+            i0[j] = (b0 - j) % k0
+            i1[j] = (b1 - j) % k1
+            i2[j] = (b2 - j) % k2
         for a in range(order):
-            g0 = (b0 - a) % k0
+            g0 = i0[a]
             for b in range(order):
-                g1 = (b1 - b) % k1
+                g1 = i1[b]
                 w01 = v0[a] * v1[b]
                 for c in range(order):
-                    g2 = (b2 - c) % k2
+                    g2 = i2[c]
                     w = w01 * v2[c]
                     e0 += w * field[0, g0, g1, g2]
                     e1 += w * field[1, g0, g1, g2]
@@ -298,6 +312,9 @@ def interpolate_forces(frac, grid_shape, order, field, dipoles, inv_lattice, out
     d0 = np.empty(order)
     d1 = np.empty(order)
     d2 = np.empty(order)
+    i0 = np.empty(order, dtype=np.int64)
+    i1 = np.empty(order, dtype=np.int64)
+    i2 = np.empty(order, dtype=np.int64)
     third = 1.0 / 3.0
     for p in range(frac.shape[0]):
         u0 = frac[p, 0] * k0
@@ -315,12 +332,16 @@ def interpolate_forces(frac, grid_shape, order, field, dipoles, inv_lattice, out
         gu0 = 0.0
         gu1 = 0.0
         gu2 = 0.0
+        for j in range(order):
+            i0[j] = (b0 - j) % k0
+            i1[j] = (b1 - j) % k1
+            i2[j] = (b2 - j) % k2
         for a in range(order):
-            g0 = (b0 - a) % k0
+            g0 = i0[a]
             for b in range(order):
-                g1 = (b1 - b) % k1
+                g1 = i1[b]
                 for c in range(order):
-                    g2 = (b2 - c) % k2
+                    g2 = i2[c]
                     se = s0 * field[0, g0, g1, g2] + s1 * field[1, g0, g1, g2] + s2 * field[2, g0, g1, g2]
                     gu0 += d0[a] * v1[b] * v2[c] * se
                     gu1 += v0[a] * d1[b] * v2[c] * se

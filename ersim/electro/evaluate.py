@@ -341,12 +341,12 @@ def _evaluate(
         )
         dipoles = dipoles + delta
         if pair_forces is not None:
-            distinct = pair_i != pair_j
-            np.add.at(pair_forces, (pair_j[distinct], pair_i[distinct]), nf_pair_force[distinct])
-            np.add.at(pair_forces, (pair_i[distinct], pair_j[distinct]), -nf_pair_force[distinct])
+            _k.scatter_pair_forces(pair_i, pair_j, nf_pair_force, pair_forces)
         else:
-            np.add.at(forces, pair_j, nf_pair_force)
-            np.add.at(forces, pair_i, -nf_pair_force)
+            for k in range(3):
+                forces[:, k] += np.bincount(pair_j, nf_pair_force[:, k], n) - np.bincount(
+                    pair_i, nf_pair_force[:, k], n
+                )
         virial = virial + nf_virial
     energy = -0.5 * float(np.sum(dipoles @ unit_field))
     if pair_forces is not None:
