@@ -8,26 +8,12 @@ import numbers
 import numpy as np
 
 from ersim.io import read_config, read_observables
+from ersim.observables import SUMMARY_NAMES
 from ersim.rheology.averages import block_average, default_transient
-
-#: Observables summarised by :func:`rheology_summary` (and ``ersim summary``), in table order.
-SUMMARY_NAMES: tuple[str, ...] = (
-    "eta_T",
-    "eta_H",
-    "eta_SP",
-    "eta_xF",
-    "eta_ER",
-    "chi_T",
-    "chi_H",
-    "chi_ER",
-    "chi_SP",
-    "chi_xF",
-    "energy",
-)
 
 
 def time_averages(path, transient=None) -> tuple[dict, dict]:
-    """Block averages (ersim.rheology.averages.block_average) of the SUMMARY_NAMES after the transient.
+    """Block averages (ersim.rheology.averages.block_average) of ersim.observables.SUMMARY_NAMES after the transient.
 
     Args:
         transient: samples with time < transient are discarded (None: ``default_transient`` of the

@@ -7,8 +7,9 @@ import math
 import numpy as np
 
 from ersim.io import read_config, read_trajectory
+from ersim.observables import STRUCTURE_NAMES
 from ersim.rheology.averages import default_transient
-from ersim.rheology.microstructure import CONTACT_GAP, STRUCTURE_NAMES, check_contact_gap, frame_structure
+from ersim.rheology.microstructure import CONTACT_GAP, check_contact_gap, frame_structure
 
 
 def structure_averages(path, transient: float | None = None, stride: int = 1, contact_gap: float = CONTACT_GAP) -> dict:

@@ -13,12 +13,14 @@ import threading
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Path, Query, Response
+from pydantic import BeforeValidator
 
 from ersim.analysis import rheology_summary
+from ersim.observables import FLOW_CURVE_NAMES, NORMAL_STRESS_FIGURE_NAMES
 from ersim.paper import paper_points
 from server import results
 from server.errors import ApiError, unprocessable
-from server.routes.jobs import MAX_ID, JobId, SettingsDep, StoreDep, load_job, problem_responses
+from server.routes.jobs import MAX_ID, JobId, SettingsDep, StoreDep, decimal_digits, load_job, problem_responses
 from server.store.models import Sweep
 from server.store.queue import JobNotFound
 
@@ -29,7 +31,7 @@ MEDIA_TYPES = {"png": "image/png", "svg": "image/svg+xml"}
 #: Pixels per inch of PNG output: a figure of w x h inches is 100 w x 100 h pixels.
 DPI = 100
 #: Paper values overlaid on a sweep's figures: Table II viscosities, Table IV normal stresses.
-PAPER_NAMES = {"flow_curve": ("eta_T", "eta_H", "eta_SP", "eta_xF"), "normal_stress": ("chi_T", "chi_H", "chi_ER")}
+PAPER_NAMES = {"flow_curve": FLOW_CURVE_NAMES, "normal_stress": NORMAL_STRESS_FIGURE_NAMES}
 
 Format = Literal["png", "svg"]
 WidthQuery = Annotated[
@@ -73,10 +75,11 @@ def _image(data: bytes, fmt: str, finished: bool) -> Response:
 @jobs_router.get(
     "/{job_id}/plots/{kind}.{fmt}",
     response_class=Response,
-    responses={**IMAGE_RESPONSES, **problem_responses(404, 409, 422, 503)},
+    responses={**IMAGE_RESPONSES, **problem_responses(404, 409, 410, 422, 503)},
     summary="A figure of the job: viscosity traces (paper Figs. 7-9), energy (Fig. 14) or a snapshot "
     "(Figs. 4, 10-13) at the stored frame nearest ?time= (default: the last)",
 )
+@results.time_bounded
 def job_plot(
     job_id: JobId,
     kind: Literal["viscosity", "energy", "snapshot"],
@@ -135,12 +138,13 @@ def sweep_points(sweep: Sweep, data_dir, near_field: bool) -> list[dict]:
 @sweeps_router.get(
     "/{sweep_id}/plots/{kind}.{fmt}",
     response_class=Response,
-    responses={**IMAGE_RESPONSES, **problem_responses(404, 422)},
+    responses={**IMAGE_RESPONSES, **problem_responses(404, 422, 503)},
     summary="The sweep's flow curve (viscosities vs Ma with 95% CI and tau = eta_T Ma with the Bingham fit, "
     "paper Figs. 5-6) or normal stresses (Fig. 15), with Table II overlaid for the paper's cases",
 )
+@results.time_bounded
 def sweep_plot(
-    sweep_id: Annotated[int, Path(ge=1, le=MAX_ID, description="sweep id")],
+    sweep_id: Annotated[int, BeforeValidator(decimal_digits), Path(ge=1, le=MAX_ID, description="sweep id")],
     kind: Literal["flow_curve", "normal_stress"],
     fmt: Format,
     store: StoreDep,

@@ -9,15 +9,18 @@ from concurrent.futures import ThreadPoolExecutor
 import h5py
 import numpy as np
 import pytest
-from service_support import ServerProcess, wait_for
 
+from ersim import io
 from ersim.analysis import rheology_summary
+from tests.support import toy_runner
+from tests.support.service import ServerProcess, wait_for
 
-io = pytest.importorskip("ersim.io")
-toy_runner = pytest.importorskip("toy_runner")
+pytestmark = pytest.mark.slow  # a real ersim serve process and its workers
 
 SMALL = {"n_particles": 5, "duration": 2.0, "output_interval": 0.1, "seed": 3}
 LONG = {"n_particles": 5, "duration": 100.0, "output_interval": 0.1}  # 1000 outputs, ~20 s with the delay
+PAIR = {"n_particles": 2, "area_fraction": 0.05, "duration": 1.0, "output_interval": 0.1}  # a cell 11.2 a wide
+JSON = {"content-type": "application/json"}
 
 
 @pytest.fixture(scope="module")
@@ -100,7 +103,7 @@ def test_submit_run_poll_and_read_every_result(http, tmp_path):
 
     structure = http.get(f"/jobs/{job['id']}/structure", params={"transient": 0.5, "contact_gap": 1.0}).json()
     from ersim.analysis import structure_averages
-    from ersim.rheology.microstructure import STRUCTURE_NAMES
+    from ersim.observables import STRUCTURE_NAMES
 
     want = structure_averages(reference, transient=0.5, contact_gap=1.0)
     assert structure["provisional"] is False and structure["contact_gap"] == 1.0
@@ -136,6 +139,11 @@ def test_envelope_priority_name_and_idempotency(http):
     assert again.status_code == 200 and again.json()["id"] == job["id"]
     clash = http.post("/jobs", json={**SMALL, "seed": 12}, headers={"Idempotency-Key": "run-11"})
     assert clash.status_code == 409 and "different config" in clash.json()["detail"]
+    for option, value in (("priority", 4), ("name", "other"), ("max_attempts", 1)):
+        clash = http.post("/jobs", json={**body, option: value}, headers={"Idempotency-Key": "run-11"})
+        assert clash.status_code == 409 and f"different {option}" in clash.json()["detail"], clash.text
+    bare = http.post("/jobs", json=body["config"], headers={"Idempotency-Key": "run-11"})
+    assert bare.status_code == 409 and "different priority (3, not 0)" in bare.json()["detail"]
     wait_status(http, job["id"], {"completed"})
 
 
@@ -261,6 +269,62 @@ BAD_REQUESTS = [
     ("post", "/sweeps", {"json": {"base": SMALL, "mason": [0.1, -2.0]}}, 422, "body.mason.1"),
     ("get", "/jobs", {"params": {"cursor": "abc"}}, 422, "query.cursor"),
     ("get", "/jobs", {"params": {"status": "sleeping"}}, 422, "query.status"),
+    # strict types: booleans and numeric strings are not numbers, NaN and infinities are not finite
+    (
+        "post",
+        "/jobs",
+        {"json": {**SMALL, "n_particles": True}},
+        422,
+        "body.n_particles: Input should be a valid integer",
+    ),
+    ("post", "/jobs", {"json": {**SMALL, "duration": "3"}}, 422, "body.duration: Input should be a valid number"),
+    ("post", "/jobs", {"json": {**SMALL, "shear": "yes"}}, 422, "body.shear: Input should be a valid boolean"),
+    ("post", "/jobs", {"json": {"config": SMALL, "priority": True}}, 422, "body.priority"),
+    ("post", "/jobs", {"json": {"config": SMALL, "max_attempts": "2"}}, 422, "body.max_attempts"),
+    ("post", "/sweeps", {"json": {"base": SMALL, "mason": [True]}}, 422, "body.mason.0"),
+    ("post", "/sweeps", {"json": {"base": SMALL, "mason": [0.1], "near_field": 1}}, 422, "body.near_field"),
+    (
+        "post",
+        "/jobs",
+        {"content": b'{"duration": NaN}', "headers": JSON},
+        422,
+        "body.duration: Value error, must be finite",
+    ),
+    ("post", "/jobs", {"content": b'{"area_fraction": Infinity}', "headers": JSON}, 422, "must be finite"),
+    ("post", "/jobs", {"content": b'{"mason": -Infinity}', "headers": JSON}, 422, "mason must be finite"),
+    ("get", "/jobs/1_0", {}, 422, "path.job_id: Value error, must be a positive whole number"),
+    ("get", "/jobs/+1", {}, 422, "path.job_id"),
+    ("get", "/jobs/1_0/rheology", {}, 422, "path.job_id"),
+    ("get", "/sweeps/+1", {}, 422, "path.sweep_id"),
+    ("get", "/jobs", {"params": {"cursor": "1_000"}}, 422, "query.cursor"),
+    ("post", "/jobs", {"json": SMALL, "headers": {"Idempotency-Key": ""}}, 422, "header.idempotency-key"),
+    # bounded cost: what could only fail later is refused at submission
+    ("post", "/jobs", {"json": {**SMALL, "duration": 0.5, "output_interval": 1e-9}}, 422, "ERSIM_MAX_FRAMES"),
+    ("post", "/jobs", {"json": {**SMALL, "area_fraction": 0.9}}, 422, "body.area_fraction: a random start reaches"),
+    ("post", "/jobs", {"json": {"config": {**SMALL, "area_fraction": 0.6}}}, 422, "body.config.area_fraction"),
+    (
+        "post",
+        "/sweeps",
+        {"json": {"base": {**SMALL, "area_fraction": 0.9}, "mason": [1]}},
+        422,
+        "body.base.area_fraction",
+    ),
+    ("post", "/jobs", {"json": {**PAIR, "initial_positions": [[5, 5, 0], [5, 6, 0]]}}, 422, "spheres overlap: 0 and 1"),
+    ("post", "/jobs", {"json": {**PAIR, "initial_positions": [[5, 5, 0], [5, 60, 0]]}}, 422, "rows [1] lie outside"),
+    ("post", "/jobs", {"json": {**PAIR, "initial_positions": [[5, 5, 0], [5, 8, 1]]}}, 422, "z = 0"),
+    # request parsing: JSON only, bounded size, bounded nesting, known Host, same origin
+    ("post", "/jobs", {"content": b'{"n_particles": 5}', "headers": {"content-type": "text/plain"}}, 415, "text/plain"),
+    ("post", "/jobs", {"content": b'{"n_particles": 5}'}, 415, "no Content-Type"),
+    ("post", "/sweeps", {"data": {"base": "x"}}, 415, "application/x-www-form-urlencoded"),
+    ("post", "/jobs/1/cancel", {"headers": {"content-type": "text/plain"}}, 415, "must be application/json"),
+    ("post", "/jobs", {"content": b" " * (2 << 20), "headers": JSON}, 413, "ERSIM_MAX_BODY_BYTES"),
+    ("post", "/jobs", {"content": iter([b" " * (1 << 16)] * 20), "headers": JSON}, 413, "exceeds the limit"),
+    ("post", "/jobs", {"content": b"[" * 100_000 + b"]" * 100_000, "headers": JSON}, 400, "nested too deeply"),
+    ("post", "/sweeps", {"content": b"[" * 100_000, "headers": JSON}, 400, "nested too deeply"),
+    ("post", "/jobs", {"content": b'{"seed": 1' + b"0" * 5000 + b"}", "headers": JSON}, 400, "not valid JSON"),
+    ("get", "/healthz", {"headers": {"Host": "rebound.example:8000"}}, 400, "'rebound.example:8000' is not served"),
+    ("post", "/jobs", {"json": SMALL, "headers": {"Origin": "http://evil.example"}}, 403, "cross-origin POST"),
+    ("post", "/jobs/1/cancel", {"headers": {"Origin": "null"}}, 403, "cross-origin POST"),
 ]
 
 
@@ -288,9 +352,58 @@ def test_every_bad_field_is_named(http):
     }
 
 
-def test_healthz_reports_database_and_workers(http):
+def test_observables_endpoint_serves_the_registry(http):
+    from ersim.observables import OBSERVABLES, SUMMARY_NAMES
+
+    body = http.get("/observables").json()
+    served = body["observables"]
+    assert [o["name"] for o in served] == [o.name for o in OBSERVABLES]
+    by_name = {o["name"]: o for o in served}
+    assert by_name["eta_T"] == {
+        "name": "eta_T",
+        "group": "viscosity",
+        "unit": "eta (relative viscosity)",
+        "unit_field_only": "eta (relative viscosity)",
+        "symbol": "η_T",
+        "tex": r"\eta_T",
+        "label": "total viscosity",
+        "description": "total relative viscosity eta_H + eta_ER (paper Eq. 35)",
+        "recorded": True,
+        "summary": True,
+        "paper_table": "II",
+        "paper_figure": "flow_curve",
+    }
+    assert (by_name["dt"]["unit"], by_name["dt"]["unit_field_only"]) == (
+        "1/gamma_dot",
+        "1/gamma_dot at the run's Ma, i.e. Ma^-1 eta/(2 eps (beta E)^2)",
+    )
+    assert [o["name"] for o in served if o["recorded"]] == list(io.OBSERVABLE_NAMES)
+    assert [o["name"] for o in served if o["summary"]] == list(SUMMARY_NAMES)
+
+
+def test_observables_names_accept_exactly_the_recorded_registry_names(http):
+    from ersim.observables import OBSERVABLES, RECORDED_NAMES
+
+    job = http.post("/jobs", json={**SMALL, "seed": 21}).json()["id"]
+    wait_status(http, job, {"completed"})
+    for observable in OBSERVABLES:
+        response = http.get(f"/jobs/{job}/observables", params={"names": observable.name, "stride": 10})
+        if observable.recorded:
+            assert response.status_code == 200 and list(response.json()["series"]) == [observable.name]
+        else:  # a frame average of the microstructure: GET /structure, not a time series
+            assert response.status_code == 422, observable.name
+            assert response.json()["errors"][0]["field"] == "query.names"
+    everything = http.get(f"/jobs/{job}/observables", params={"stride": 10}).json()["series"]
+    assert list(everything) == list(RECORDED_NAMES)
+    unknown = http.get(f"/jobs/{job}/observables", params={"names": "eta_T,viscosity"})
+    assert unknown.status_code == 422 and f"known: {', '.join(RECORDED_NAMES)}" in unknown.json()["errors"][0]["msg"]
+
+
+def test_healthz_reports_database_and_workers(http, server):
     body = http.get("/healthz").json()
     assert body == {"status": "ok", "database": "ok", "workers": {"alive": 2, "expected": 2}}
+    for host in (f"localhost:{server.port}", "127.0.0.1", f"[::1]:{server.port}"):  # the default Host allow-list
+        assert http.get("/healthz", headers={"Host": host}).status_code == 200, host
 
 
 def test_workers_lists_the_live_workers_with_host_and_heartbeat(http, server):

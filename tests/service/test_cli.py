@@ -9,14 +9,14 @@ from pathlib import Path
 
 import httpx
 import pytest
-from service_support import free_port, service_env
 
 from ersim.config import SimulationConfig
 from server.settings import Settings
 from server.store import JobStore, make_engine
 from server.store.migrate import upgrade
+from tests.support.service import free_port, service_env
 
-pytest.importorskip("toy_runner")
+pytestmark = pytest.mark.slow  # real ersim serve / worker / db subprocesses
 
 
 def ersim(*args: str, cwd: Path | None = None, **env: str) -> subprocess.CompletedProcess:
@@ -54,8 +54,8 @@ def test_settings_come_from_ersim_environment_variables(monkeypatch, tmp_path):
 def test_db_upgrade_current_downgrade(tmp_path):
     data = str(tmp_path / "data")
     upgraded = ersim("db", "upgrade", "--data-dir", data)
-    assert upgraded.returncode == 0 and upgraded.stdout.strip() == "0003", upgraded.stderr
-    assert ersim("db", "current", "--data-dir", data).stdout.strip() == "0003"
+    assert upgraded.returncode == 0 and upgraded.stdout.strip() == "0004", upgraded.stderr
+    assert ersim("db", "current", "--data-dir", data).stdout.strip() == "0004"
     assert ersim("db", "downgrade", "base", "--data-dir", data).stdout.strip() == "base"
     assert (tmp_path / "data" / "ersim.db").is_file()
 
@@ -94,15 +94,17 @@ def test_standalone_worker_with_a_database_url_drains_the_queue_in_burst_mode(tm
     done = ersim("worker", "--data-dir", str(tmp_path / "data"), "--database-url", url, "--burst")
     assert done.returncode == 0, done.stderr
     assert [store.get(i).status for i in ids] == ["completed"] * 3
-    assert sorted(p.name for p in (tmp_path / "data" / "results").glob("*.h5")) == [f"job-{i:08d}.h5" for i in ids]
+    assert sorted((tmp_path / "data" / "results").glob("*.h5")) == [
+        tmp_path / "data" / "results" / store.get(i).result_path for i in ids
+    ]
     assert not (tmp_path / "data" / "ersim.db").exists()  # the URL, not the data dir's default, was used
 
 
 def test_db_commands_on_postgresql_by_flag_and_by_environment(pg_empty_url):
     upgraded = ersim("db", "upgrade", "0001", "--database-url", pg_empty_url)
     assert upgraded.returncode == 0 and upgraded.stdout.strip() == "0001", upgraded.stderr
-    assert ersim("db", "upgrade", ERSIM_DATABASE_URL=pg_empty_url).stdout.strip() == "0003"  # from the previous
-    assert ersim("db", "current", ERSIM_DATABASE_URL=pg_empty_url).stdout.strip() == "0003"
+    assert ersim("db", "upgrade", ERSIM_DATABASE_URL=pg_empty_url).stdout.strip() == "0004"  # from the previous
+    assert ersim("db", "current", ERSIM_DATABASE_URL=pg_empty_url).stdout.strip() == "0004"
     assert ersim("db", "downgrade", "base", "--database-url", pg_empty_url).stdout.strip() == "base"
 
 

@@ -8,11 +8,11 @@ import sys
 
 import pytest
 
+from ersim import io
 from ersim.cli.client import main
 from ersim.client import ErsimClient, ErsimError
 
-io = pytest.importorskip("ersim.io")
-pytest.importorskip("toy_runner")
+pytestmark = pytest.mark.slow  # a real ersim serve process, its workers and ersim-client subprocesses
 
 SMALL = {"n_particles": 5, "duration": 2.0, "output_interval": 0.1}
 
@@ -25,7 +25,8 @@ def client(api_server):
 
 def test_client_submit_wait_and_read(client, tmp_path):
     job = client.submit({**SMALL, "seed": 201}, priority=2, name="client", idempotency_key="client-201")
-    assert client.submit({**SMALL, "seed": 201}, idempotency_key="client-201")["id"] == job["id"]
+    again = client.submit({**SMALL, "seed": 201}, priority=2, name="client", idempotency_key="client-201")
+    assert again["id"] == job["id"]
     seen = []
     done = client.wait(job["id"], poll_interval=0.1, timeout=60, on_progress=seen.append)
     assert done["status"] == "completed" and seen[-1]["status"] == "completed"

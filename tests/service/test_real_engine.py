@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from service_support import ServerProcess, wait_for
 
+from ersim import io, simulation
 from ersim.analysis import rheology_summary
 from ersim.config import SimulationConfig
 from server.store.queue import resolve_result_path
+from tests.support.service import ServerProcess, result_file, wait_for
 from worker.loop import Worker
 
-simulation = pytest.importorskip("ersim.simulation")
-io = pytest.importorskip("ersim.io")
+pytestmark = pytest.mark.slow  # the real engine under a real ersim serve
 
 CONFIG = {"n_particles": 4, "area_fraction": 0.2, "mason": 1.0, "duration": 0.3, "output_interval": 0.05, "seed": 2}
 
@@ -60,7 +60,7 @@ def test_server_runs_the_real_engine(tmp_path, reference):
     expected = rheology_summary(reference)["values"]
     for name, item in expected.items():
         assert rheology["values"][name]["mean"] == pytest.approx(item["mean"], rel=1e-10, abs=1e-14)
-    assert_matches(server.data_dir / f"results/job-{job_id:08d}.h5", reference)
+    assert_matches(result_file(server.data_dir / "results", job_id), reference)
 
 
 def test_real_run_stopped_at_a_checkpoint_resumes_to_the_same_result(store, tmp_path, reference):

@@ -1,6 +1,6 @@
 """``ersim reproduce convergence``: how much one paper case moves under each numerical choice.
 
-Where our numbers differ from the paper's Table II, the issue asks whether the difference is numerical.
+Where our numbers differ from the paper's Table II, this study asks whether the difference is numerical.
 This study runs one case (N, Ma, near field) as a baseline and then varies one factor at a time, the
 others held at the baseline:
 
@@ -32,8 +32,7 @@ from ersim.cli.reproduce.tables import format_mean_ci
 from ersim.config import SimulationConfig
 from ersim.dynamics.integrator import IntegratorSettings
 from ersim.io import read_progress
-
-STUDY_NAMES = ("eta_T", "eta_H", "eta_SP", "eta_xF", "eta_ER", "chi_T", "chi_H", "chi_ER")
+from ersim.observables import PAPER_TABLE_NAMES
 
 
 @dataclass(frozen=True)
@@ -135,7 +134,7 @@ def study_rows(
     variants: list[Variant], outdir: Path, walls: dict[str, float], transient: float | None = None
 ) -> list[dict]:
     """One row per variant: the averages (mean, ci95) over t >= transient (None: min(1, 0.1 T)) of
-    STUDY_NAMES, tau, steps and wall time."""
+    PAPER_TABLE_NAMES, tau, steps and wall time."""
     rows = []
     for v in variants:
         path = outdir / v.filename
@@ -152,7 +151,7 @@ def study_rows(
                 "tolerance": v.settings.tolerance,
                 "fixed_step": v.settings.fixed_step,
                 "contact_gap": v.config.contact_gap,
-                "values": {name: (values[name]["mean"], values[name]["ci95"]) for name in STUDY_NAMES},
+                "values": {name: (values[name]["mean"], values[name]["ci95"]) for name in PAPER_TABLE_NAMES},
                 "tau": math.nan if math.isinf(mason) else eta_t * mason,
                 "steps": read_progress(path)["step"],
                 "wall": walls.get(v.label, math.nan),
