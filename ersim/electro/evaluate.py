@@ -18,6 +18,11 @@ cell); far-field forces are paper Eq. 30 with the many-body dipoles, near-field 
 of the pair energies w = -(Delta p_par c^2 + Delta p_perp (1 - c^2)) H, c = d . e. The virial is
 -sum over pairs and images of r F, for the periodic far field the Ewald strain derivative of W (reciprocal
 part included); its yx component gives eta_xF (paper Eq. 36c).
+
+Two far-field engines give the same dipoles, energy, forces and virial: "dense" forms T (3N x 3N) by Ewald
+sums and factors M (ersim.electro.ewald, O(N^2) memory, O(N^3) time, accuracy 1e-9); "fast" applies T by
+smooth particle-mesh Ewald and solves M S = e by conjugate gradients (ersim.electro.mesh, O(N log N),
+to a requested tolerance). The near field is the same pairwise code for both.
 """
 
 from __future__ import annotations
@@ -33,7 +38,7 @@ from ersim.geometry import check_pair_separations, pairs_within, validate_lattic
 from ersim.runtime import single_threaded_blas
 
 from . import _ewald_kernels as _k
-from . import two_sphere
+from . import mesh, two_sphere
 from .dielectric import beta_from_eps_ratio
 from .ewald import DEFAULT_ACCURACY, EwaldParameters, ewald_parameters, ewald_workspace
 
@@ -44,27 +49,41 @@ NEAR_FIELD_TAPER_START = 10.0
 #: ... and switched off smoothly between NEAR_FIELD_TAPER_START and this distance [a].
 NEAR_FIELD_CUTOFF = 12.0
 
+#: method="auto" uses the mesh engine from this many particles on (periodic cells). Measured with
+#: benchmarks/bench_electro_mesh.py (monolayer, area fraction 0.4, 2-core machine under load): dense faster
+#: up to N = 25, even at 36, fast 1.5x faster at 49 and 2x at 100; 64 leaves a margin for the noise.
+FAST_FROM_N = 64
+METHODS = ("auto", "dense", "fast")
+
 
 @dataclass(frozen=True)
 class ElectrostaticResult:
     """Output of evaluate(); all arrays are in the module's units.
 
     dipoles (N, 3); energy (float, the whole cell); forces (N, 3); pair_forces (N, N, 3): force on a due to
-    b and all of b's images, antisymmetric, rows summing to ``forces``; virial (3, 3) = -sum x F;
-    beta; field: the unit field direction; near_field: whether pair corrections were added;
-    ewald: the EwaldParameters used (None when unbounded); n_near_pairs: pairs inside the near-field cutoff.
+    b and all of b's images, antisymmetric, rows summing to ``forces`` (dense method; None for the fast
+    method, which never forms N^2 arrays: forces, energy and virial are what the dynamics and the rheology
+    use); virial (3, 3) = -sum x F; beta; field: the unit field direction; near_field: whether pair
+    corrections were added; ewald: the EwaldParameters used (None when unbounded or fast); n_near_pairs:
+    pairs inside the near-field cutoff; method: "dense" or "fast" (the engine used); mesh_params: the
+    MeshParameters of the fast method (else None); iterations, residual: conjugate-gradient iterations and
+    final relative residual of the fast method (0 for dense).
     """
 
     dipoles: np.ndarray
     energy: float
     forces: np.ndarray
-    pair_forces: np.ndarray
+    pair_forces: np.ndarray | None
     virial: np.ndarray
     beta: float
     field: np.ndarray
     near_field: bool
     ewald: EwaldParameters | None
     n_near_pairs: int
+    method: str = "dense"
+    mesh_params: mesh.MeshParameters | None = None
+    iterations: int = 0
+    residual: float = 0.0
 
 
 def _validated_field(field: npt.ArrayLike) -> np.ndarray:
@@ -137,6 +156,8 @@ def evaluate(
     allow_unpolarised: bool = False,
     ewald_accuracy: float = DEFAULT_ACCURACY,
     ewald_alpha: float | None = None,
+    method: str = "dense",
+    tolerance: float = mesh.DEFAULT_TOLERANCE,
 ) -> ElectrostaticResult:
     """Induced dipoles, energy, forces, pair forces and virial of N equal spheres (module docstring).
 
@@ -144,11 +165,16 @@ def evaluate(
     as in ersim.hydro.solve; eps_ratio: eps_p/eps > 0, != 1 (beta < 0 allowed); field: direction of the
     applied field (normalised here); near_field: add the exact two-sphere corrections.
     allow_unpolarised: for eps_ratio = 1 return zero dipoles/energy/forces/virial instead of raising;
-    ewald_accuracy: relative accuracy of the Ewald sums; ewald_alpha: fix the splitting parameter [1/a].
+    ewald_accuracy: relative accuracy of the Ewald sums; ewald_alpha: fix the splitting parameter [1/a]
+    (dense method). method: "dense" (the default, the reference), "fast" (mesh engine, periodic lattices
+    only) or "auto" (fast for a lattice with N >= FAST_FROM_N, else dense); tolerance: relative accuracy of the fast method's dipoles,
+    energy, forces and virial, in (1e-12, 1e-2) (ersim.electro.mesh.ERROR_SCALE).
     Returns an ElectrostaticResult. Raises ValueError naming the problem for bad input (eps_ratio not a
-    finite number > 0, or 1 without allow_unpolarised; zero or non-finite field), overlapping spheres
-    (images included) or a singular lattice; with near-field pairs present, eps_ratio must lie in the range
-    of the exact two-sphere table (ersim.electro.two_sphere.EPS_RATIO_MIN .. EPS_RATIO_MAX).
+    finite number > 0, or 1 without allow_unpolarised; zero or non-finite field; unknown method, tolerance
+    out of range, fast without a lattice), overlapping spheres (images included), a singular lattice or a
+    non-converging conjugate-gradient solve (naming its iterations and residual); with near-field pairs
+    present, eps_ratio must lie in the range of the exact two-sphere table
+    (ersim.electro.two_sphere.EPS_RATIO_MIN .. EPS_RATIO_MAX).
     """
     return _evaluate(
         positions,
@@ -160,6 +186,8 @@ def evaluate(
         ewald_accuracy=ewald_accuracy,
         ewald_alpha=ewald_alpha,
         correction=pair_dipole_correction,
+        method=method,
+        tolerance=tolerance,
     )
 
 
@@ -175,6 +203,8 @@ def _evaluate(
     ewald_alpha: float | None,
     correction: PairCorrection,
     taper: tuple[float, float] = (NEAR_FIELD_TAPER_START, NEAR_FIELD_CUTOFF),
+    method: str = "dense",
+    tolerance: float = mesh.DEFAULT_TOLERANCE,
 ) -> ElectrostaticResult:
     """evaluate() with the pair-correction function ``correction(s, eps_ratio) -> (dp_par, dp_perp, d/ds ...)``.
 
@@ -185,6 +215,13 @@ def _evaluate(
     lattice = validate_lattice(lattice)
     unit_field = _validated_field(field)
     n = positions.shape[0]
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(map(repr, METHODS))}, got {method!r}")
+    tolerance = mesh.validate_tolerance(tolerance)
+    if method == "fast" and lattice is None:
+        raise ValueError("method='fast' (particle-mesh Ewald) needs a periodic lattice; use 'dense' or 'auto'")
+    if method == "auto":
+        method = "fast" if lattice is not None and n >= FAST_FROM_N else "dense"
     if _is_unit_ratio(eps_ratio):
         if not allow_unpolarised:
             raise ValueError(
@@ -192,8 +229,9 @@ def _evaluate(
                 "polarised and feel no electrostatic force; pass allow_unpolarised=True to get zeros"
             )
         zero = np.zeros((n, 3))
+        pair_zero = np.zeros((n, n, 3)) if method == "dense" else None
         return ElectrostaticResult(
-            zero, 0.0, zero.copy(), np.zeros((n, n, 3)), np.zeros((3, 3)), 0.0, unit_field, bool(near_field), None, 0
+            zero, 0.0, zero.copy(), pair_zero, np.zeros((3, 3)), 0.0, unit_field, bool(near_field), None, 0, method
         )
     beta = beta_from_eps_ratio(eps_ratio)
     eps_ratio = float(eps_ratio)
@@ -201,27 +239,40 @@ def _evaluate(
     if not (2.0 <= taper_start < cutoff):
         raise ValueError(f"near-field taper must satisfy 2 <= start < cutoff, got {taper}")
 
-    pairs = pairs_within(positions, lattice, cutoff if near_field else 2.0)
-    check_pair_separations(pairs)
-    pair_i, pair_j, pair_r, pair_s = pairs.i, pairs.j, pairs.r, pairs.distance
-
+    search_cutoff = cutoff if near_field else 2.0
     params = None
-    if lattice is not None:
-        params = ewald_parameters(lattice, n, ewald_accuracy, ewald_alpha)
-    workspace = ewald_workspace(positions, lattice, params)
-    matrix = workspace.propagator()
-    matrix *= -beta
-    matrix[np.diag_indices(3 * n)] += 1.0
-    rhs = np.tile(unit_field, n)
-    dipoles = _solve_symmetric(matrix, rhs).reshape(n, 3)
-    pair_forces, virial = workspace.far_field_forces(dipoles)
+    far = None
+    forces: np.ndarray | None = None
+    if method == "dense":
+        pairs = pairs_within(positions, lattice, search_cutoff)
+        check_pair_separations(pairs)
+        pair_i, pair_j, pair_r, pair_s = pairs.i, pairs.j, pairs.r, pairs.distance
+
+        if lattice is not None:
+            params = ewald_parameters(lattice, n, ewald_accuracy, ewald_alpha)
+        workspace = ewald_workspace(positions, lattice, params)
+        matrix = workspace.propagator()
+        matrix *= -beta
+        matrix[np.diag_indices(3 * n)] += 1.0
+        rhs = np.tile(unit_field, n)
+        dipoles = _solve_symmetric(matrix, rhs).reshape(n, 3)
+        pair_forces, virial = workspace.far_field_forces(dipoles)
+    else:
+        assert lattice is not None  # method "fast" needs a lattice (checked above)
+        mesh_params = mesh.mesh_parameters(positions, lattice, tolerance)
+        pairs = pairs_within(positions, lattice, max(search_cutoff, mesh_params.r_cut))
+        check_pair_separations(pairs)
+        near = pairs.distance < search_cutoff
+        pair_i, pair_j, pair_r, pair_s = pairs.i[near], pairs.j[near], pairs.r[near], pairs.distance[near]
+        far = mesh.far_field(positions, lattice, beta, unit_field, mesh_params, pairs)
+        dipoles, forces, virial, pair_forces = far.dipoles, far.forces, far.virial, None
 
     n_near = 0
     if near_field and pair_s.size:  # the search above found exactly the pairs inside the cutoff
         n_near = int(pair_s.size)
         dp_par, dp_perp, ddp_par, ddp_perp = (np.asarray(x, dtype=np.float64) for x in correction(pair_s, eps_ratio))
         h, dh = _switch(pair_s, taper_start, cutoff)
-        delta, nf_pair_forces, nf_virial = _k.near_field_kernel(
+        delta, nf_pair_force, nf_virial = _k.near_field_kernel(
             pair_i,
             pair_j,
             pair_r,
@@ -234,10 +285,19 @@ def _evaluate(
             n,
         )
         dipoles = dipoles + delta
-        pair_forces += nf_pair_forces
-        virial += nf_virial
+        if pair_forces is not None:
+            _k.scatter_pair_forces(pair_i, pair_j, nf_pair_force, pair_forces)
+        else:
+            assert forces is not None
+            for k in range(3):
+                forces[:, k] += np.bincount(pair_j, nf_pair_force[:, k], n) - np.bincount(
+                    pair_i, nf_pair_force[:, k], n
+                )
+        virial = virial + nf_virial
     energy = -0.5 * float(np.sum(dipoles @ unit_field))
-    forces = pair_forces.sum(axis=1)
+    if pair_forces is not None:
+        forces = pair_forces.sum(axis=1)
+    assert forces is not None
     return ElectrostaticResult(
         dipoles=dipoles,
         energy=energy,
@@ -249,4 +309,8 @@ def _evaluate(
         near_field=bool(near_field),
         ewald=params,
         n_near_pairs=n_near,
+        method=method,
+        mesh_params=None if far is None else far.params,
+        iterations=0 if far is None else far.solve.iterations,
+        residual=0.0 if far is None else far.solve.residual,
     )

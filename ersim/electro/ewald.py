@@ -89,7 +89,7 @@ def _tail_root(fun: Callable[[float], float], target: float, lo: float, hi: floa
 
 
 @functools.lru_cache(maxsize=64)
-def _cutoff_factors(accuracy: float) -> tuple[float, float]:
+def cutoff_factors(accuracy: float) -> tuple[float, float]:
     """(xi, kappa): alpha r_cut and k_cut / alpha for relative accuracy ``accuracy`` (module docstring)."""
     xi = _tail_root(lambda x: math.exp(-x * x) * x**3, accuracy, 1.0, 20.0)
     kappa = _tail_root(lambda x: math.exp(-x * x / 4.0) * x * x, accuracy, 2.0, 40.0)
@@ -105,7 +105,7 @@ def _choose_alpha(lattice_key: bytes, n_particles: int, accuracy: float) -> floa
     lattice points inside r_cut and k_cut, enumerated exactly.
     """
     lattice = np.frombuffer(lattice_key).reshape(3, 3)
-    xi, kappa = _cutoff_factors(accuracy)
+    xi, kappa = cutoff_factors(accuracy)
     n_pairs = n_particles * (n_particles + 1) / 2.0
     alpha_ref = (8.9 / cell_volume(lattice)) ** (1.0 / 3.0)
     candidates = alpha_ref * np.geomspace(0.25, 4.0, 25)
@@ -137,7 +137,7 @@ def ewald_parameters(
     """
     if not (0.0 < accuracy < 1e-3):
         raise ValueError(f"Ewald accuracy must lie in (0, 1e-3), got {accuracy}")
-    xi, kappa = _cutoff_factors(float(accuracy))
+    xi, kappa = cutoff_factors(float(accuracy))
     if alpha is None:
         # rounding each lattice vector to 2% of its length lets a shearing cell reuse one choice (alpha only
         # affects the speed); a nearly degenerate cell whose rounding would change its volume keeps its own
