@@ -124,6 +124,24 @@ def _bspline(w, order, vals, dvals):
         vals[0] = w * vals[0] * inv
 
 
+@numba.njit(cache=True, inline="always")
+def _axis_stencil(u, k, order, vals, dvals, idx):
+    """Along one lattice direction at grid coordinate u = K frac: node (b - j) mod K gets the weight
+    M_P(u - b + j) (vals) and its derivative (dvals), b = floor(u); idx holds the wrapped nodes."""
+    base = math.floor(u)
+    _bspline(u - base, order, vals, dvals)
+    for j in range(order):
+        idx[j] = (base - j) % k
+
+
+@numba.njit(cache=True, inline="always")
+def _stencil(frac_p, grid_shape, order, v0, v1, v2, d0, d1, d2, i0, i1, i2):
+    """B-spline weights, derivatives and wrapped grid nodes of one particle at fractional position frac_p."""
+    _axis_stencil(frac_p[0] * grid_shape[0], grid_shape[0], order, v0, d0, i0)
+    _axis_stencil(frac_p[1] * grid_shape[1], grid_shape[1], order, v1, d1, i1)
+    _axis_stencil(frac_p[2] * grid_shape[2], grid_shape[2], order, v2, d2, i2)
+
+
 @numba.njit(cache=True)
 def bspline_values(w, order):
     """(M_P(w + j), M_P'(w + j)) for j = 0 .. P-1, each (P,)."""
@@ -136,7 +154,6 @@ def bspline_values(w, order):
 @numba.njit(cache=True)
 def spread(frac, grid_shape, order, dipoles, out):
     """out (3, K0, K1, K2) <- the dipoles spread on the grid with the order-P B-spline weights."""
-    k0, k1, k2 = grid_shape[0], grid_shape[1], grid_shape[2]
     out[:] = 0.0
     v0 = np.empty(order)
     v1 = np.empty(order)
@@ -146,22 +163,10 @@ def spread(frac, grid_shape, order, dipoles, out):
     i1 = np.empty(order, dtype=np.int64)
     i2 = np.empty(order, dtype=np.int64)
     for p in range(frac.shape[0]):
-        u0 = frac[p, 0] * k0
-        u1 = frac[p, 1] * k1
-        u2 = frac[p, 2] * k2
-        b0 = math.floor(u0)
-        b1 = math.floor(u1)
-        b2 = math.floor(u2)
-        _bspline(u0 - b0, order, v0, dv)
-        _bspline(u1 - b1, order, v1, dv)
-        _bspline(u2 - b2, order, v2, dv)
+        _stencil(frac[p], grid_shape, order, v0, v1, v2, dv, dv, dv, i0, i1, i2)
         s0 = dipoles[p, 0]
         s1 = dipoles[p, 1]
         s2 = dipoles[p, 2]
-        for j in range(order):
-            i0[j] = (b0 - j) % k0
-            i1[j] = (b1 - j) % k1
-            i2[j] = (b2 - j) % k2
         for a in range(order):
             g0 = i0[a]
             for b in range(order):
@@ -179,7 +184,6 @@ def spread(frac, grid_shape, order, dipoles, out):
 def interpolate(frac, grid_shape, order, field, out):
     """out (N, 3) <- the grid vector ``field`` (3, K0, K1, K2) interpolated at the particles (the transpose of
     spread(): the same weights)."""
-    k0, k1, k2 = grid_shape[0], grid_shape[1], grid_shape[2]
     v0 = np.empty(order)
     v1 = np.empty(order)
     v2 = np.empty(order)
@@ -188,22 +192,10 @@ def interpolate(frac, grid_shape, order, field, out):
     i1 = np.empty(order, dtype=np.int64)
     i2 = np.empty(order, dtype=np.int64)
     for p in range(frac.shape[0]):
-        u0 = frac[p, 0] * k0
-        u1 = frac[p, 1] * k1
-        u2 = frac[p, 2] * k2
-        b0 = math.floor(u0)
-        b1 = math.floor(u1)
-        b2 = math.floor(u2)
-        _bspline(u0 - b0, order, v0, dv)
-        _bspline(u1 - b1, order, v1, dv)
-        _bspline(u2 - b2, order, v2, dv)
+        _stencil(frac[p], grid_shape, order, v0, v1, v2, dv, dv, dv, i0, i1, i2)
         e0 = 0.0
         e1 = 0.0
         e2 = 0.0
-        for j in range(order):
-            i0[j] = (b0 - j) % k0
-            i1[j] = (b1 - j) % k1
-            i2[j] = (b2 - j) % k2
         for a in range(order):
             g0 = i0[a]
             for b in range(order):
@@ -237,25 +229,13 @@ def interpolate_forces(frac, grid_shape, order, field, dipoles, inv_lattice, out
     i2 = np.empty(order, dtype=np.int64)
     third = 1.0 / 3.0
     for p in range(frac.shape[0]):
-        u0 = frac[p, 0] * k0
-        u1 = frac[p, 1] * k1
-        u2 = frac[p, 2] * k2
-        b0 = math.floor(u0)
-        b1 = math.floor(u1)
-        b2 = math.floor(u2)
-        _bspline(u0 - b0, order, v0, d0)
-        _bspline(u1 - b1, order, v1, d1)
-        _bspline(u2 - b2, order, v2, d2)
+        _stencil(frac[p], grid_shape, order, v0, v1, v2, d0, d1, d2, i0, i1, i2)
         s0 = dipoles[p, 0]
         s1 = dipoles[p, 1]
         s2 = dipoles[p, 2]
         gu0 = 0.0
         gu1 = 0.0
         gu2 = 0.0
-        for j in range(order):
-            i0[j] = (b0 - j) % k0
-            i1[j] = (b1 - j) % k1
-            i2[j] = (b2 - j) % k2
         for a in range(order):
             g0 = i0[a]
             for b in range(order):
